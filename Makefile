@@ -1,0 +1,27 @@
+# The two entry points of the README: `make run` and `make test`.
+VENV := .venv
+STAMP := $(VENV)/.installed
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export MPLBACKEND := Agg
+OUT ?= out
+PAPER_CASES := $(addprefix cases/paper_,$(addsuffix .toml,circles ellipses_2 ellipses_3 squares rectangles_2 rectangles_3))
+
+.PHONY: run test lint setup clean
+
+$(STAMP): pyproject.toml constraints.txt scripts/setup.sh
+	./scripts/setup.sh
+
+setup: $(STAMP)
+
+run: $(STAMP)
+	$(VENV)/bin/ldpm generate $(PAPER_CASES) -o $(OUT)/mesostructures
+
+test: $(STAMP)
+	$(VENV)/bin/python -m pytest -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check ldpm_implicit tests benchmarks cases
+
+clean:
+	rm -rf $(VENV) $(OUT)

@@ -1,0 +1,318 @@
+"""Case files: TOML read into validated dataclasses.
+
+This module is the one place that owns every default of a case file; docs/case_file.md lists
+them. Lengths are in mm, area fractions are plain numbers in (0, 1). Every invalid value raises
+:class:`CaseError` with a one-line message naming the field (``[section] key``) and its range.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .errors import CaseError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+_MISSING = object()
+
+
+class Table:
+    """A TOML table being read: typed access, range checks, and unknown-key detection."""
+
+    def __init__(self, data: dict, path: str):
+        if not isinstance(data, dict):
+            raise CaseError(f"{path or 'case'}: must be a table")
+        self.data, self.path, self.used = data, path, set()
+
+    def name(self, key: str) -> str:
+        return f"[{self.path}] {key}" if self.path else key
+
+    def get(self, key: str, kind: type | tuple, default: Any = _MISSING) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                raise CaseError(f"{self.name(key)}: required but missing")
+            return default
+        value = self.data[key]
+        if kind is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        kinds = kind if isinstance(kind, tuple) else (kind,)
+        if isinstance(value, bool) and bool not in kinds:
+            raise CaseError(f"{self.name(key)}: expected {_kind_name(kind)}, got a boolean")
+        if not isinstance(value, kinds):
+            raise CaseError(
+                f"{self.name(key)}: expected {_kind_name(kind)}, got {type(value).__name__}"
+            )
+        return value
+
+    def number(self, key: str, default: Any = _MISSING, *, lo: float | None = None,
+               hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
+               unit: str = "") -> float:
+        """A float in [lo, hi] (or open ends); the message states the range and the unit."""
+        value = self.get(key, float, default)
+        if value is None:
+            return value
+        if not math.isfinite(value):
+            raise CaseError(f"{self.name(key)} = {value}: must be finite")
+        bad = (lo is not None and (value < lo or (lo_open and value == lo))) or (
+            hi is not None and (value > hi or (hi_open and value == hi)))
+        if bad:
+            raise CaseError(f"{self.name(key)} = {value}: must be in "
+                            f"{_range_text(lo, hi, lo_open, hi_open)}{' ' + unit if unit else ''}")
+        return value
+
+    def integer(self, key: str, default: Any = _MISSING, *, lo: int | None = None,
+                hi: int | None = None) -> int:
+        value = self.get(key, int, default)
+        if (lo is not None and value < lo) or (hi is not None and value > hi):
+            raise CaseError(f"{self.name(key)} = {value}: must be an integer in "
+                            f"{_range_text(lo, hi, False, False)}")
+        return value
+
+    def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str:
+        value = self.get(key, str, default)
+        if value not in options:
+            raise CaseError(f"{self.name(key)} = {value!r}: must be one of "
+                            + ", ".join(repr(o) for o in options))
+        return value
+
+    def table(self, key: str, required: bool = False) -> Table:
+        self.used.add(key)
+        if key not in self.data:
+            if required:
+                raise CaseError(f"[{self._sub(key)}]: required section missing")
+            return Table({}, self._sub(key))
+        return Table(self.data[key], self._sub(key))
+
+    def _sub(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def finish(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise CaseError(f"{self.name(unknown[0])}: unknown key (allowed: "
+                            + ", ".join(sorted(self.used)) + ")")
+
+
+def _kind_name(kind: type | tuple) -> str:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    names = {float: "a number", int: "an integer", str: "a string", list: "an array",
+             dict: "a table", bool: "true/false"}
+    return " or ".join(names.get(k, k.__name__) for k in kinds)
+
+
+def _range_text(lo, hi, lo_open, hi_open) -> str:
+    left = "(" if lo_open or lo is None else "["
+    right = ")" if hi_open or hi is None else "]"
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
+
+
+# --------------------------------------------------------------------------- dataclasses
+@dataclass(frozen=True)
+class Specimen:
+    """Rectangular specimen: width along x, height along y (loading axis), mm."""
+
+    width: float
+    height: float
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """A shifted-gamma random variable y >= 1 (eq 5-10): mean and std of y; std = 0 is fixed."""
+
+    mean: float
+    std: float
+
+
+@dataclass(frozen=True)
+class Grading:
+    """Passing fractions (by mass, 0..1) at increasing sieve sizes (mm), d_min..d_max."""
+
+    sieves: tuple[float, ...]
+    passing: tuple[float, ...]
+    kind: str = "table"          # "fuller" or "table"
+    fuller_exponent: float | None = None
+
+
+@dataclass(frozen=True)
+class Enlargement:
+    """Growth of each particle's diameters before placement, to keep a mortar layer.
+
+    ``absolute``: ``value`` mm added to each diameter (so two particles keep >= value mm of
+    mortar between them); ``relative``: diameters multiplied by (1 + value).
+    """
+
+    kind: str
+    value: float
+
+    def apply(self, semi_axis):
+        if self.kind == "absolute":
+            return semi_axis + 0.5 * self.value
+        return semi_axis * (1.0 + self.value)
+
+
+@dataclass(frozen=True)
+class Aggregates:
+    d_min: float
+    d_max: float
+    fraction: float
+    grading: Grading
+    elongation: Distribution
+    exponent: Distribution
+    enlargement: Enlargement
+    boundary_points: int = 200
+    max_tries: int = 20000
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    seed: int
+    specimen: Specimen
+    aggregates: Aggregates
+    source: Path | None = field(default=None, compare=False)
+
+
+# --------------------------------------------------------------------------- defaults
+DEFAULTS = {
+    "fuller_exponent": 0.5,      # Fuller curve P = (D/D_max)^0.5 by mass
+    "sieve_ratio": math.sqrt(2.0),  # default sieve series: geometric, ratio ~ sqrt(2)
+    "elongation": (1.0, 0.0),    # b/a: mean, std (circles)
+    "exponent": (2.0, 0.0),      # m: mean, std (ellipses)
+    "enlargement": ("absolute", 1.0),  # mm added to each diameter
+    "boundary_points": 200,      # the paper's number of overlap-test points per particle
+    "max_tries": 20000,          # random positions tried per particle before giving up
+}
+
+
+# --------------------------------------------------------------------------- readers
+def read_case(path: str | Path) -> Case:
+    """Read and validate a case file; raises CaseError on any problem."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            data = tomllib.load(fh)
+    except FileNotFoundError:
+        raise CaseError(f"{path}: case file not found") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{path}: not valid TOML ({exc})") from None
+    case = parse_case(data, default_name=path.stem)
+    return Case(case.name, case.seed, case.specimen, case.aggregates, source=path)
+
+
+def parse_case(data: dict, default_name: str = "case") -> Case:
+    root = Table(data, "")
+    name = root.get("name", str, default_name)
+    seed = root.integer("seed", lo=0)
+    spec = root.table("specimen", required=True)
+    specimen = Specimen(spec.number("width", lo=0, lo_open=True, unit="mm"),
+                        spec.number("height", lo=0, lo_open=True, unit="mm"))
+    spec.finish()
+    aggregates = _parse_aggregates(root.table("aggregates", required=True), specimen)
+    # Sections of later pipeline stages are read by their own modules.
+    for later in ("tessellation", "material", "loading", "solver", "output"):
+        root.used.add(later)
+    root.finish()
+    return Case(name, seed, specimen, aggregates)
+
+
+def _parse_aggregates(t: Table, specimen: Specimen) -> Aggregates:
+    d_min = t.number("d_min", lo=0, lo_open=True, unit="mm")
+    d_max = t.number("d_max", lo=0, lo_open=True, unit="mm")
+    if d_min >= d_max:
+        raise CaseError(f"[aggregates] d_min = {d_min}: must be < d_max = {d_max} mm")
+    if d_max > min(specimen.width, specimen.height):
+        raise CaseError(f"[aggregates] d_max = {d_max}: must be <= the smaller specimen side "
+                        f"{min(specimen.width, specimen.height)} mm")
+    fraction = t.number("fraction", lo=0, hi=0.9, lo_open=True, hi_open=True)
+    grading = _parse_grading(t, d_min, d_max)
+    elongation = _parse_distribution(t.table("elongation"), DEFAULTS["elongation"], "b/a")
+    exponent = _parse_distribution(t.table("exponent"), DEFAULTS["exponent"], "m")
+    enlargement = _parse_enlargement(t)
+    boundary_points = t.integer("boundary_points", DEFAULTS["boundary_points"], lo=8,
+                                hi=100000)
+    max_tries = t.integer("max_tries", DEFAULTS["max_tries"], lo=1, hi=10**8)
+    t.finish()
+    return Aggregates(d_min, d_max, fraction, grading, elongation, exponent, enlargement,
+                      boundary_points, max_tries)
+
+
+def _parse_grading(t: Table, d_min: float, d_max: float) -> Grading:
+    raw = t.get("grading", (str, dict), "fuller")
+    if isinstance(raw, str):
+        if raw != "fuller":
+            raise CaseError(f"[aggregates] grading = {raw!r}: must be 'fuller' or a table "
+                            "with sieves and passing")
+        n = t.number("fuller_exponent", DEFAULTS["fuller_exponent"], lo=0, hi=2, lo_open=True)
+        sieves = _parse_sieves(t, d_min, d_max)
+        passing = tuple((d / d_max) ** n for d in sieves)
+        return Grading(sieves, passing, "fuller", n)
+    g = Table(raw, "aggregates.grading")
+    sieves = tuple(_float_list(g, "sieves"))
+    passing = tuple(_float_list(g, "passing"))
+    g.finish()
+    if len(sieves) != len(passing) or len(sieves) < 2:
+        raise CaseError("[aggregates.grading] sieves, passing: need equal lengths >= 2")
+    if any(b <= a for a, b in zip(sieves, sieves[1:])):
+        raise CaseError("[aggregates.grading] sieves: must be strictly increasing (mm)")
+    if any(b < a for a, b in zip(passing, passing[1:])) or passing[-1] <= passing[0]:
+        raise CaseError("[aggregates.grading] passing: must be non-decreasing and not constant")
+    if any(p < 0 or p > 1 for p in passing):
+        raise CaseError("[aggregates.grading] passing: fractions must be in [0, 1]")
+    if abs(sieves[0] - d_min) > 1e-9 or abs(sieves[-1] - d_max) > 1e-9:
+        raise CaseError(f"[aggregates.grading] sieves: must start at d_min = {d_min} and end "
+                        f"at d_max = {d_max} mm")
+    return Grading(sieves, passing, "table", None)
+
+
+def _parse_sieves(t: Table, d_min: float, d_max: float) -> tuple[float, ...]:
+    if "sieves" in t.data:
+        sieves = tuple(_float_list(t, "sieves"))
+        if (len(sieves) < 2 or any(b <= a for a, b in zip(sieves, sieves[1:]))
+                or abs(sieves[0] - d_min) > 1e-9 or abs(sieves[-1] - d_max) > 1e-9):
+            raise CaseError(f"[aggregates] sieves: must increase strictly from d_min = {d_min} "
+                            f"to d_max = {d_max} mm")
+        return sieves
+    t.used.add("sieves")
+    n = max(1, math.ceil(math.log(d_max / d_min) / math.log(DEFAULTS["sieve_ratio"]) - 1e-9))
+    return tuple(d_min * (d_max / d_min) ** (k / n) for k in range(n + 1))
+
+
+def _float_list(t: Table, key: str) -> list[float]:
+    values = t.get(key, list)
+    if not values or not all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                             for v in values):
+        raise CaseError(f"{t.name(key)}: must be a non-empty array of numbers")
+    return [float(v) for v in values]
+
+
+def _parse_distribution(t: Table, default: tuple[float, float], what: str) -> Distribution:
+    mean = t.number("mean", default[0], lo=1.0, unit=f"({what} >= 1)")
+    std = t.number("std", default[1], lo=0.0)
+    if std > 0 and mean == 1.0:
+        raise CaseError(f"{t.name('mean')} = 1.0: must be > 1 when std > 0 ({what} >= 1 "
+                        "leaves no room to scatter below the mean)")
+    t.finish()
+    return Distribution(mean, std)
+
+
+def _parse_enlargement(t: Table) -> Enlargement:
+    e = t.table("enlargement")
+    if not e.data:
+        return Enlargement(*DEFAULTS["enlargement"])
+    kinds = [k for k in ("absolute", "relative") if k in e.data]
+    if len(kinds) != 1:
+        raise CaseError("[aggregates.enlargement]: give exactly one of absolute (mm added to "
+                        "each diameter) or relative (fraction of the diameter)")
+    kind = kinds[0]
+    value = e.number(kind, lo=0.0, hi=None if kind == "absolute" else 1.0,
+                     unit="mm" if kind == "absolute" else "")
+    e.finish()
+    return Enlargement(kind, value)

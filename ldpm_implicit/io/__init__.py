@@ -1,0 +1,1 @@
+"""Reading case files and writing results (CSV, JSON, VTU through meshio, PNG)."""

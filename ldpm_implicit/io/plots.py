@@ -1,0 +1,71 @@
+"""Figures (matplotlib, Agg backend, imported only here)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from ..geometry.placement import Mesostructure
+from ..geometry.superellipse import boundary
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def draw_mesostructure(ax, meso: Mesostructure, title: str = "") -> None:
+    from matplotlib.collections import PolyCollection
+
+    pts = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, 96)
+    ax.add_collection(PolyCollection(pts, facecolors="0.35", edgecolors="0.1", linewidths=0.3))
+    ax.add_patch(_rect(meso.width, meso.height))
+    ax.set_xlim(-0.02 * meso.width, 1.02 * meso.width)
+    ax.set_ylim(-0.02 * meso.height, 1.02 * meso.height)
+    ax.set_aspect("equal")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    ax.set_frame_on(False)
+    if title:
+        ax.set_title(title, fontsize=9)
+
+
+def _rect(w: float, h: float):
+    from matplotlib.patches import Rectangle
+
+    return Rectangle((0, 0), w, h, fill=False, edgecolor="k", linewidth=0.8)
+
+
+def save_mesostructure(path: str | Path, meso: Mesostructure, title: str = "") -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(3.2, 3.2 * meso.height / meso.width * 0.9 + 0.4))
+    draw_mesostructure(ax, meso, title or f"{meso.n} particles, {100 * meso.fraction:.1f} %")
+    fig.tight_layout()
+    fig.savefig(path, dpi=200)
+    plt.close(fig)
+
+
+def save_mesostructure_grid(path: str | Path, mesos: Sequence[Mesostructure],
+                            titles: Sequence[str]) -> None:
+    """Several specimens side by side (the look of the paper's Fig. 7)."""
+    plt = _pyplot()
+    n = len(mesos)
+    aspect = mesos[0].height / mesos[0].width
+    fig, axes = plt.subplots(1, n, figsize=(2.0 * n, 2.0 * aspect + 0.5), squeeze=False)
+    for ax, meso, title in zip(axes[0], mesos, titles):
+        draw_mesostructure(ax, meso, title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=200)
+    plt.close(fig)
+
+
+def is_png(path: str | Path) -> bool:
+    with open(path, "rb") as fh:
+        return fh.read(8) == b"\x89PNG\r\n\x1a\n"
+
+
+__all__ = ["draw_mesostructure", "is_png", "save_mesostructure", "save_mesostructure_grid"]
