@@ -70,6 +70,18 @@ def cmd_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_facet_path(args: argparse.Namespace) -> int:
+    from .mechanics.facet_path import drive, read_path, write_output
+    from .mechanics.params import FacetParams, read_params
+
+    params = read_params(args.params) if args.params else FacetParams()
+    out = drive(params, args.length, read_path(args.path))
+    Path(args.output).parent.mkdir(parents=True, exist_ok=True)
+    write_output(args.output, out)
+    print(f"{len(out['sigma_N'])} steps -> {args.output}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ldpm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -78,6 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-o", "--output", required=True, help="output directory")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
+    f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
+    f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")
+    f.add_argument("--path", required=True, help="CSV with header eps_N,eps_T,eps_V")
+    f.add_argument("--length", type=float, required=True, help="strut length l_ij (mm)")
+    f.add_argument("-o", "--output", required=True, help="output CSV")
+    f.set_defaults(func=cmd_facet_path)
     return parser
 
 

@@ -1,0 +1,1 @@
+"""Stage 4: rigid-cell kinematics, the LDPM facet law, assembly."""
