@@ -34,6 +34,7 @@ def generate_case(case_path: Path, out: Path, progress: bool = True) -> dict:
     sieves = meso.sieves
     summary = {
         "case": case.name,
+        "particles_source": "generated",
         "seed": case.seed,
         "n_particles": meso.n,
         "fraction_target": case.aggregates.fraction,
@@ -49,6 +50,66 @@ def generate_case(case_path: Path, out: Path, progress: bool = True) -> dict:
     }
     _write_json(out / "summary.json", summary)
     return {"case": case, "meso": meso, "summary": summary}
+
+
+def mesostructure_for(case_path: Path, out: Path, progress: bool = True):
+    """The case's mesostructure: read from out/particles.csv when ``ldpm generate`` wrote it
+    for the same case and seed, else generated (and its outputs written to out)."""
+    from .config import read_case
+    from .io.particles import read_particles
+
+    case = read_case(case_path)
+    summary = out / "summary.json"
+    if (out / "particles.csv").exists() and summary.exists():
+        s = json.loads(summary.read_text())
+        if s.get("case") == case.name and s.get("seed") == case.seed:
+            meso = read_particles(out / "particles.csv", case.specimen.width,
+                                  case.specimen.height)
+            return case, meso, s
+    res = generate_case(case_path, out, progress)
+    return case, res["meso"], res["summary"]
+
+
+def tessellation_summary(lattice, meso) -> dict:
+    from .tessellation.quality import closure, containment
+
+    cont = containment(lattice, meso)
+    return {"method": lattice.method, "spacing_mm": lattice.spacing,
+            "n_points": lattice.info.get("n_points"), "n_cells": lattice.n_cells,
+            "n_facets": lattice.n_facets, "n_platen_facets": int(lattice.platen.sum()),
+            "n_kneed_facets": lattice.info.get("n_kneed"),
+            "total_cell_area_mm2": float(lattice.cell_area.sum()),
+            "specimen_area_mm2": lattice.width * lattice.height,
+            "containment_min": float(cont.min()), "containment_mean": float(cont.mean()),
+            "aggregates_below_99.5pct": int((cont < 0.995).sum()),
+            "sum_length_lij_over_2A": closure(lattice),
+            "wall_time_s": lattice.info.get("time_s")}
+
+
+def cmd_tessellate(args: argparse.Namespace) -> int:
+    from .io.lattice_io import write_cells_vtu, write_facets_csv, write_facets_vtu
+    from .io.plots import save_tessellation
+    from .tessellation import tessellate
+
+    out = Path(args.output)
+    case, meso, gen = mesostructure_for(Path(args.case), out, progress=not args.quiet)
+    lattice = tessellate(case, meso)
+    write_facets_csv(out / "facets.csv", lattice)
+    write_cells_vtu(out / "cells.vtu", lattice)
+    write_facets_vtu(out / "facets.vtu", lattice)
+    summary = dict(gen)
+    summary["tessellation"] = tessellation_summary(lattice, meso)
+    lattices, titles = [lattice], [f"{lattice.method} cells"]
+    if args.compare:
+        other = tessellate(case, meso, "classic" if lattice.method == "grid" else "grid")
+        summary["compare"] = tessellation_summary(other, meso)
+        lattices, titles = [other, lattice], [f"{other.method} cells", f"{lattice.method} cells"]
+    save_tessellation(out / "tessellation.png", meso, lattices, titles)
+    _write_json(out / "summary.json", summary)
+    t = summary["tessellation"]
+    print(f"{case.name}: {t['method']} h = {t['spacing_mm']} mm, {t['n_facets']} facets, "
+          f"containment min {t['containment_min']:.4f}, {t['wall_time_s']:.2f} s -> {out}")
+    return 0
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
@@ -90,6 +151,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("-o", "--output", required=True, help="output directory")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     g.set_defaults(func=cmd_generate)
+    t = sub.add_parser("tessellate", help="cells and facets of a case (generates if needed)")
+    t.add_argument("case", help="case file (TOML)")
+    t.add_argument("-o", "--output", required=True, help="output directory")
+    t.add_argument("--compare", action="store_true",
+                   help="also the other method (classic vs grid), side by side")
+    t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    t.set_defaults(func=cmd_tessellate)
     f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
     f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")
     f.add_argument("--path", required=True, help="CSV with header eps_N,eps_T,eps_V")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -172,12 +172,39 @@ class Aggregates:
 
 
 @dataclass(frozen=True)
+class Tessellation:
+    """method: "grid" (the paper's, section 4) or "classic" (Delaunay cells, section 2).
+
+    spacing: grid spacing h in mm (None: chosen from the scene, see default_spacing);
+    knee_tolerance: mm (None: = spacing) before a facet bends; straight_facets: the paper's
+    single straight segment per facet, no knees.
+    """
+
+    method: str = "grid"
+    spacing: float | None = None
+    knee_tolerance: float | None = None
+    straight_facets: bool = False
+
+
+@dataclass(frozen=True)
 class Case:
     name: str
     seed: int
     specimen: Specimen
     aggregates: Aggregates
+    tessellation: Tessellation = field(default_factory=Tessellation)
     source: Path | None = field(default=None, compare=False)
+
+    def default_spacing(self) -> float:
+        """Grid spacing (mm) from the scene: 0.4 x the designed mortar gap, <= d_min / 10."""
+        agg = self.aggregates
+        e = agg.enlargement
+        gap = e.value if e.kind == "absolute" else e.value * agg.d_min
+        cap = agg.d_min / 10.0
+        return float(min(0.4 * gap, cap)) if gap > 0 else float(cap)
+
+    def spacing(self) -> float:
+        return self.tessellation.spacing or self.default_spacing()
 
 
 # --------------------------------------------------------------------------- defaults
@@ -204,7 +231,7 @@ def read_case(path: str | Path) -> Case:
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{path}: not valid TOML ({exc})") from None
     case = parse_case(data, default_name=path.stem)
-    return Case(case.name, case.seed, case.specimen, case.aggregates, source=path)
+    return replace(case, source=path)
 
 
 def parse_case(data: dict, default_name: str = "case") -> Case:
@@ -216,11 +243,22 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
                         spec.number("height", lo=0, lo_open=True, unit="mm"))
     spec.finish()
     aggregates = _parse_aggregates(root.table("aggregates", required=True), specimen)
+    tess = _parse_tessellation(root.table("tessellation"), aggregates, specimen)
     # Sections of later pipeline stages are read by their own modules.
-    for later in ("tessellation", "material", "loading", "solver", "output"):
+    for later in ("material", "loading", "solver", "output"):
         root.used.add(later)
     root.finish()
-    return Case(name, seed, specimen, aggregates)
+    return Case(name, seed, specimen, aggregates, tess)
+
+
+def _parse_tessellation(t: Table, agg: Aggregates, specimen: Specimen) -> Tessellation:
+    method = t.choice("method", ("grid", "classic"), "grid")
+    limit = min(specimen.width, specimen.height) / 4.0
+    spacing = t.number("spacing", None, lo=0.0, hi=limit, lo_open=True, unit="mm")
+    knee = t.number("knee_tolerance", None, lo=0.0, lo_open=True, unit="mm")
+    straight = t.get("straight_facets", bool, False)
+    t.finish()
+    return Tessellation(method, spacing, knee, straight)
 
 
 def _parse_aggregates(t: Table, specimen: Specimen) -> Aggregates:

@@ -69,3 +69,37 @@ def is_png(path: str | Path) -> bool:
 
 
 __all__ = ["draw_mesostructure", "is_png", "save_mesostructure", "save_mesostructure_grid"]
+
+
+def draw_lattice(ax, meso: Mesostructure, lattice, title: str = "",
+                 window: tuple[float, float, float, float] | None = None) -> None:
+    """Particles (grey), cell boundaries (black), computational points (red): Figs. 4b, 5."""
+    from matplotlib.collections import LineCollection
+
+    draw_mesostructure(ax, meso, title)
+    pieces = lattice.info["pieces"]
+    ax.add_collection(LineCollection(pieces, colors="k", linewidths=0.4))
+    ms = 1.0 if window is None else 3.0
+    ax.plot(lattice.point_xy[:, 0], lattice.point_xy[:, 1], ".", color="tab:red", ms=ms,
+            mew=0)
+    if window is not None:
+        x0, y0, x1, y1 = window
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+
+
+def save_tessellation(path: str | Path, meso: Mesostructure, lattices, titles) -> None:
+    """Each lattice in full and in a 40 x 40 mm window at the specimen's lower left corner."""
+    plt = _pyplot()
+    n = len(lattices)
+    aspect = meso.height / meso.width
+    fig, axes = plt.subplots(2, n, figsize=(4.2 * n, 4.2 * aspect + 4.6), squeeze=False,
+                             gridspec_kw={"height_ratios": [aspect, 1.0]})
+    side = min(40.0, meso.width, meso.height)
+    for k, (lat, title) in enumerate(zip(lattices, titles)):
+        draw_lattice(axes[0, k], meso, lat, title)
+        draw_lattice(axes[1, k], meso, lat, f"{title}: lower-left {side:.0f} mm",
+                     window=(-1, -1, side, side))
+    fig.tight_layout()
+    fig.savefig(path, dpi=220)
+    plt.close(fig)

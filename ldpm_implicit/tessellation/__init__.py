@@ -1,0 +1,29 @@
+"""Stage 3: tessellation of a mesostructure into cells and facets (the Lattice)."""
+
+from __future__ import annotations
+
+import time
+
+from ..config import Case
+from ..geometry.placement import Mesostructure
+from .classic import classic_tessellation
+from .grid import grid_tessellation
+from .lattice import BOTTOM, TOP, Lattice
+
+
+def tessellate(case: Case, meso: Mesostructure, method: str | None = None) -> Lattice:
+    """The case's tessellation (or ``method``), with its wall time in ``info["time_s"]``."""
+    t0 = time.perf_counter()
+    method = method or case.tessellation.method
+    if method == "classic":
+        lattice = classic_tessellation(meso)
+    else:
+        t = case.tessellation
+        knee = float("inf") if t.straight_facets else t.knee_tolerance
+        lattice = grid_tessellation(meso, case.spacing(), knee_tolerance=knee)
+    lattice.info["time_s"] = time.perf_counter() - t0
+    return lattice
+
+
+__all__ = ["BOTTOM", "TOP", "Lattice", "classic_tessellation", "grid_tessellation",
+           "tessellate"]
