@@ -50,8 +50,9 @@ def timing_table() -> None:
                 height=scale * case.specimen.height))
         meso, _ = generate_mesostructure(case)
         h = case.spacing()
-        lat, t_grid = best_time(lambda: grid_tessellation(meso, h), 3 if scale == 1 else 1)
-        _, t_classic = best_time(lambda: classic_tessellation(meso), 3)
+        lat, t_grid = best_time(lambda m=meso, h=h: grid_tessellation(m, h),
+                                3 if scale == 1 else 1)
+        _, t_classic = best_time(lambda m=meso: classic_tessellation(m), 3)
         label = f"{fam} {case.specimen.width:.0f} x {case.specimen.height:.0f}"
         ratio = ""
         if scale == 1:
@@ -79,7 +80,7 @@ def speed_accuracy(path: Path) -> None:
         rows = []
         for h in spacings:
             try:
-                lat, dt = best_time(lambda h=h: grid_tessellation(meso, h), 1)
+                lat, dt = best_time(lambda m=meso, h=h: grid_tessellation(m, h), 1)
             except Exception as exc:  # a spacing too coarse for the smallest particles
                 print(f"| {fam} | {h} | – | {exc} | | |")
                 continue

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from .errors import CaseError
+from .solvers.linear import SolverError
 
 
 def _write_json(path: Path, data: dict) -> None:
@@ -112,6 +113,56 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     return 0
 
 
+def run_elastic(case, meso, lattice, out: Path) -> dict:
+    """Elastic run: one linear solve for the case's platen displacement."""
+    import dataclasses
+
+    from .io.results import write_displacements_vtu
+    from .mechanics.model import affine_elastic_constants, build_model
+    from .solvers.static import apparent_elastic, elastic_solution, make_system
+
+    load = case.require_loading()
+    t0 = time.perf_counter()
+    model = build_model(lattice, case.material.params, load.loading(), elastic=True,
+                        volumetric=case.material.volumetric)
+    system = make_system(model, case.solver.petsc_options)
+    t1 = time.perf_counter()
+    sol = elastic_solution(system, load.displacement)
+    t2 = time.perf_counter()
+    app = apparent_elastic(lattice, sol["q"], sol["f"], model)
+    summary = {"law": "elastic", "loading": dataclasses.asdict(load), **app,
+               **affine_elastic_constants(lattice, case.material.params),
+               "n_dofs": int(system.assembler.n_free), "n_facets": lattice.n_facets,
+               "n_particles": lattice.n_cells, "solver": system.solver.description,
+               "wall_time_s": {"setup_s": t1 - t0, "solve_s": t2 - t1}}
+    write_displacements_vtu(out / "displacements.vtu", lattice, sol["q"])
+    system.destroy()
+    return summary
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .tessellation import tessellate
+
+    if args.petsc_options:
+        from petsc4py import PETSc
+
+        PETSc.Options().insertString(args.petsc_options)
+    out = Path(args.output)
+    case, meso, gen = mesostructure_for(Path(args.case), out, progress=not args.quiet)
+    case.require_loading()
+    lattice = tessellate(case, meso)
+    if case.material.law != "elastic":
+        raise CaseError("[material] law = 'ldpm': the nonlinear solvers are not available "
+                        "yet; use law = 'elastic'")
+    summary = {"case": case.name, "seed": case.seed,
+               "tessellation": tessellation_summary(lattice, meso),
+               **run_elastic(case, meso, lattice, out)}
+    _write_json(out / "summary.json", summary)
+    print(f"{case.name}: E_apparent = {summary['E_apparent']:.0f} MPa, nu_apparent = "
+          f"{summary['nu_apparent']:.3f}, {summary['n_dofs']} DOFs, {summary['solver']} -> {out}")
+    return 0
+
+
 def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.output)
     results = []
@@ -158,6 +209,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also the other method (classic vs grid), side by side")
     t.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     t.set_defaults(func=cmd_tessellate)
+    r = sub.add_parser("run", help="load a specimen (generates and tessellates as needed)")
+    r.add_argument("case", help="case file (TOML) with a [loading] section")
+    r.add_argument("-o", "--output", required=True, help="output directory")
+    r.add_argument("--petsc-options", default="",
+                   help='PETSc options, e.g. "-ldpm_ksp_type cg -ldpm_pc_type gamg"')
+    r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    r.set_defaults(func=cmd_run)
     f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
     f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")
     f.add_argument("--path", required=True, help="CSV with header eps_N,eps_T,eps_V")
@@ -174,6 +232,9 @@ def main(argv: list[str] | None = None) -> int:
     except CaseError as exc:
         print(f"ldpm: error: {exc}", file=sys.stderr)
         return 2
+    except SolverError as exc:
+        print(f"ldpm: solver error: {exc}", file=sys.stderr)
+        return 3
 
 
 if __name__ == "__main__":  # pragma: no cover

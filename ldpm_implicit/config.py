@@ -11,108 +11,16 @@ import math
 import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 from .errors import CaseError
+from .mechanics.loading import LOADINGS, PLATENS, Loading
+from .mechanics.params import FacetParams, parse_params
+from .tomltable import Table
 
 if sys.version_info >= (3, 11):
     import tomllib
 else:  # pragma: no cover
     import tomli as tomllib
-
-_MISSING = object()
-
-
-class Table:
-    """A TOML table being read: typed access, range checks, and unknown-key detection."""
-
-    def __init__(self, data: dict, path: str):
-        if not isinstance(data, dict):
-            raise CaseError(f"{path or 'case'}: must be a table")
-        self.data, self.path, self.used = data, path, set()
-
-    def name(self, key: str) -> str:
-        return f"[{self.path}] {key}" if self.path else key
-
-    def get(self, key: str, kind: type | tuple, default: Any = _MISSING) -> Any:
-        self.used.add(key)
-        if key not in self.data:
-            if default is _MISSING:
-                raise CaseError(f"{self.name(key)}: required but missing")
-            return default
-        value = self.data[key]
-        if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        kinds = kind if isinstance(kind, tuple) else (kind,)
-        if isinstance(value, bool) and bool not in kinds:
-            raise CaseError(f"{self.name(key)}: expected {_kind_name(kind)}, got a boolean")
-        if not isinstance(value, kinds):
-            raise CaseError(
-                f"{self.name(key)}: expected {_kind_name(kind)}, got {type(value).__name__}"
-            )
-        return value
-
-    def number(self, key: str, default: Any = _MISSING, *, lo: float | None = None,
-               hi: float | None = None, lo_open: bool = False, hi_open: bool = False,
-               unit: str = "") -> float:
-        """A float in [lo, hi] (or open ends); the message states the range and the unit."""
-        value = self.get(key, float, default)
-        if value is None:
-            return value
-        if not math.isfinite(value):
-            raise CaseError(f"{self.name(key)} = {value}: must be finite")
-        bad = (lo is not None and (value < lo or (lo_open and value == lo))) or (
-            hi is not None and (value > hi or (hi_open and value == hi)))
-        if bad:
-            raise CaseError(f"{self.name(key)} = {value}: must be in "
-                            f"{_range_text(lo, hi, lo_open, hi_open)}{' ' + unit if unit else ''}")
-        return value
-
-    def integer(self, key: str, default: Any = _MISSING, *, lo: int | None = None,
-                hi: int | None = None) -> int:
-        value = self.get(key, int, default)
-        if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise CaseError(f"{self.name(key)} = {value}: must be an integer in "
-                            f"{_range_text(lo, hi, False, False)}")
-        return value
-
-    def choice(self, key: str, options: tuple[str, ...], default: Any = _MISSING) -> str:
-        value = self.get(key, str, default)
-        if value not in options:
-            raise CaseError(f"{self.name(key)} = {value!r}: must be one of "
-                            + ", ".join(repr(o) for o in options))
-        return value
-
-    def table(self, key: str, required: bool = False) -> Table:
-        self.used.add(key)
-        if key not in self.data:
-            if required:
-                raise CaseError(f"[{self._sub(key)}]: required section missing")
-            return Table({}, self._sub(key))
-        return Table(self.data[key], self._sub(key))
-
-    def _sub(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def finish(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise CaseError(f"{self.name(unknown[0])}: unknown key (allowed: "
-                            + ", ".join(sorted(self.used)) + ")")
-
-
-def _kind_name(kind: type | tuple) -> str:
-    kinds = kind if isinstance(kind, tuple) else (kind,)
-    names = {float: "a number", int: "an integer", str: "a string", list: "an array",
-             dict: "a table", bool: "true/false"}
-    return " or ".join(names.get(k, k.__name__) for k in kinds)
-
-
-def _range_text(lo, hi, lo_open, hi_open) -> str:
-    left = "(" if lo_open or lo is None else "["
-    right = ")" if hi_open or hi is None else "]"
-    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}{right}"
-
 
 # --------------------------------------------------------------------------- dataclasses
 @dataclass(frozen=True)
@@ -187,13 +95,51 @@ class Tessellation:
 
 
 @dataclass(frozen=True)
+class Material:
+    """Facet parameters (Table 1 defaults), law: "ldpm" | "elastic", and the volumetric strain
+    form: "paper" ((A - A0)/A0, eq 36) | "mean_normal" ((A - A0)/(2 A0))."""
+
+    params: FacetParams = field(default_factory=FacetParams)
+    law: str = "ldpm"
+    volumetric: str = "paper"
+
+
+@dataclass(frozen=True)
+class LoadingCase:
+    """The case file's [loading]: kind compression | tension, platens frictionless | bonded,
+    displacement: magnitude of the top platen's final displacement (mm, > 0)."""
+
+    kind: str
+    platens: str
+    displacement: float
+
+    def loading(self) -> Loading:
+        return Loading(self.kind, self.platens)
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg")."""
+
+    petsc_options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class Case:
     name: str
     seed: int
     specimen: Specimen
     aggregates: Aggregates
     tessellation: Tessellation = field(default_factory=Tessellation)
+    material: Material = field(default_factory=Material)
+    loading: LoadingCase | None = None
+    solver: SolverConfig = field(default_factory=SolverConfig)
     source: Path | None = field(default=None, compare=False)
+
+    def require_loading(self) -> LoadingCase:
+        if self.loading is None:
+            raise CaseError("[loading]: required section missing (kind, displacement)")
+        return self.loading
 
     def default_spacing(self) -> float:
         """Grid spacing (mm) from the scene: 0.4 x the designed mortar gap, <= d_min / 10."""
@@ -244,11 +190,38 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
     spec.finish()
     aggregates = _parse_aggregates(root.table("aggregates", required=True), specimen)
     tess = _parse_tessellation(root.table("tessellation"), aggregates, specimen)
-    # Sections of later pipeline stages are read by their own modules.
-    for later in ("material", "loading", "solver", "output"):
-        root.used.add(later)
+    material = _parse_material(root.table("material"))
+    loading = _parse_loading(root.table("loading")) if "loading" in data else None
+    root.used.add("loading")
+    solver = _parse_solver(root.table("solver"))
     root.finish()
-    return Case(name, seed, specimen, aggregates, tess)
+    return Case(name, seed, specimen, aggregates, tess, material, loading, solver)
+
+
+def _parse_material(t: Table) -> Material:
+    law = t.choice("law", ("ldpm", "elastic"), "ldpm")
+    volumetric = t.choice("volumetric", ("paper", "mean_normal"), "paper")
+    rest = {k: v for k, v in t.data.items() if k not in ("law", "volumetric")}
+    return Material(parse_params(rest), law, volumetric)
+
+
+def _parse_loading(t: Table) -> LoadingCase:
+    kind = t.choice("kind", LOADINGS)
+    platens = t.choice("platens", PLATENS, "frictionless")
+    displacement = t.number("displacement", lo=0.0, lo_open=True, unit="mm")
+    t.finish()
+    return LoadingCase(kind, platens, displacement)
+
+
+def _parse_solver(t: Table) -> SolverConfig:
+    opts = t.get("petsc_options", dict, {})
+    out = {}
+    for key, value in opts.items():
+        if not isinstance(value, (str, int, float)) or isinstance(value, bool):
+            raise CaseError(f"[solver.petsc_options] {key}: must be a string or number")
+        out[str(key).lstrip("-")] = str(value)
+    t.finish()
+    return SolverConfig(out)
 
 
 def _parse_tessellation(t: Table, agg: Aggregates, specimen: Specimen) -> Tessellation:

@@ -21,28 +21,35 @@ def write_facets_csv(path: str | Path, lattice: Lattice) -> None:
                fmt=["%d", "%d"] + ["%.10g"] * 6)
 
 
+def polygon_blocks(lattice: Lattice):
+    """Cell polygons as meshio blocks (one block per vertex count): points (n, 3), the
+    blocks [("polygon", array)], and the cell ids of each block."""
+    blocks: dict[int, list] = {}
+    ids: dict[int, list] = {}
+    pts, offset = [], 0
+    for k, poly in enumerate(cell_polygons(lattice)):
+        if len(poly) < 3:
+            continue
+        pts.append(poly)
+        blocks.setdefault(len(poly), []).append(np.arange(offset, offset + len(poly)))
+        ids.setdefault(len(poly), []).append(k)
+        offset += len(poly)
+    points = np.concatenate(pts)
+    sizes = sorted(blocks)
+    return (np.column_stack([points, np.zeros(len(points))]),
+            [("polygon", np.array(blocks[s])) for s in sizes],
+            [np.array(ids[s]) for s in sizes])
+
+
 def write_cells_vtu(path: str | Path, lattice: Lattice) -> None:
     """Cell polygons with cell id, aggregate id (the same: one particle per cell) and area."""
     import meshio
 
-    polys = cell_polygons(lattice)
-    points, blocks, ids = [], {}, {}
-    offset = 0
-    for k, poly in enumerate(polys):
-        if len(poly) < 3:
-            continue
-        points.append(poly)
-        blocks.setdefault(len(poly), []).append(np.arange(offset, offset + len(poly)))
-        ids.setdefault(len(poly), []).append(k)
-        offset += len(poly)
-    pts = np.concatenate(points)
-    pts = np.column_stack([pts, np.zeros(len(pts))])
-    sizes = sorted(blocks)
-    cells = [("polygon", np.array(blocks[s])) for s in sizes]
-    cid = [np.array(ids[s], dtype=float) for s in sizes]
-    area = [lattice.cell_area[np.array(ids[s])] for s in sizes]
-    meshio.Mesh(pts, cells, cell_data={"cell_id": cid, "aggregate_id": cid,
-                                       "area": area}).write(str(path))
+    points, cells, ids = polygon_blocks(lattice)
+    cid = [i.astype(float) for i in ids]
+    meshio.Mesh(points, cells, cell_data={"cell_id": cid, "aggregate_id": cid,
+                                          "area": [lattice.cell_area[i] for i in ids]}
+                ).write(str(path))
 
 
 def write_facets_vtu(path: str | Path, lattice: Lattice) -> None:

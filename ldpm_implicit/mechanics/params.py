@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from ..config import Table
 from ..errors import CaseError
+from ..tomltable import Table
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,138 @@
+"""Assembly of the internal force and the tangent into PETSc (serial or MPI).
+
+The computational points are split among the ranks in contiguous blocks; each rank evaluates
+its own points and adds their contributions, off-rank rows included: PETSc sums them at
+assembly (``setValuesIJV`` with a row map, ``Vec.setValues`` with ADD). The sparsity pattern of
+the free-DOF matrix is computed once from all points (every rank holds the lattice), so the
+matrix is preallocated exactly and each iteration only refreshes values (``zeroEntries`` keeps
+the pattern). Prescribed DOFs are eliminated: the matrix is the free-free block, and their
+reactions are the internal force at those DOFs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from .kinematics import Kinematics
+
+
+def _petsc():
+    from petsc4py import PETSc
+
+    return PETSc
+
+
+class Assembler:
+    """PETSc assembly for a Kinematics with the DOFs ``prescribed`` eliminated."""
+
+    def __init__(self, kin: Kinematics, prescribed: np.ndarray, comm=None):
+        PETSc = _petsc()
+        self.comm = comm or PETSc.COMM_WORLD
+        self.kin = kin
+        self.rank, self.size = self.comm.getRank(), self.comm.getSize()
+        n = kin.n_dofs
+        self.prescribed = np.unique(np.asarray(prescribed, dtype=np.int64))
+        is_free = np.ones(n, bool)
+        is_free[self.prescribed] = False
+        self.free = np.flatnonzero(is_free)
+        self.free_index = np.full(n, -1, dtype=np.int64)
+        self.free_index[self.free] = np.arange(len(self.free))
+        P = kin.n_points
+        bounds = np.linspace(0, P, self.size + 1).astype(np.int64)
+        self.points = np.arange(bounds[self.rank], bounds[self.rank + 1])
+
+        # global pattern of the free-free block (from all points)
+        rows_all, cols_all, _ = self._coo(np.arange(P))
+        pattern = sp.csr_matrix((np.ones(len(rows_all)), (rows_all, cols_all)),
+                                shape=(len(self.free),) * 2)
+        pattern.sum_duplicates()
+        self.A = PETSc.Mat().create(comm=self.comm)
+        self.A.setSizes(((PETSc.DECIDE, len(self.free)), (PETSc.DECIDE, len(self.free))))
+        self.A.setType(PETSc.Mat.Type.AIJ)
+        self.A.setUp()
+        r0, r1 = self.A.getOwnershipRange()
+        self.row_range = (r0, r1)
+        own = pattern[r0:r1]
+        self.A.setPreallocationCSR((own.indptr.astype(PETSc.IntType),
+                                    own.indices.astype(PETSc.IntType)))
+        self.A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+
+        # this rank's contributions: the CSR slot of each COO entry, computed once
+        rows, cols, self._keep = self._coo(self.points)
+        nf = len(self.free)
+        uniq, slot = np.unique(rows * nf + cols, return_inverse=True)
+        urows = uniq // nf
+        touched, counts = np.unique(urows, return_counts=True)
+        self._rowmap = touched.astype(PETSc.IntType)
+        self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
+        self._indices = (uniq % nf).astype(PETSc.IntType)
+        self._slot = slot.ravel()
+        self._nslots = len(uniq)
+
+        self.f_global = PETSc.Vec().createMPI(n, comm=self.comm)
+        self._to_all, self._f_all = PETSc.Scatter.toAll(self.f_global)
+        self.x = self.A.createVecRight()
+        self.b = self.A.createVecLeft()
+        self._x_to_all, self._x_all = PETSc.Scatter.toAll(self.x)
+
+    def _coo(self, points: np.ndarray):
+        """Free-DOF (row, col) of the 6 x 6 block of each point; and which entries are free."""
+        d = self.free_index[self.kin.dofs[points]]              # (p, 6)
+        r = np.repeat(d, 6, axis=1).ravel()
+        c = np.tile(d, (1, 6)).ravel()
+        keep = (r >= 0) & (c >= 0)
+        return r[keep], c[keep], keep
+
+    @property
+    def n_free(self) -> int:
+        return len(self.free)
+
+    # ------------------------------------------------------------------ force
+    def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray) -> np.ndarray:
+        """Full internal force vector (all DOFs, on every rank) from this rank's points.
+
+        sigma_N, sigma_T: stresses (MPa) of this rank's points (``self.points``)."""
+        PETSc = _petsc()
+        kin, p = self.kin, self.points
+        s = np.column_stack([sigma_N, sigma_T]) * kin.weight[p, None]
+        fe = np.einsum("pij,pi->pj", kin.B[p], s)               # (p, 6)
+        local = np.bincount(kin.dofs[p].ravel(), fe.ravel(), kin.n_dofs)
+        touched = np.flatnonzero(local)
+        self.f_global.zeroEntries()
+        self.f_global.setValues(touched.astype(PETSc.IntType), local[touched],
+                                addv=PETSc.InsertMode.ADD_VALUES)
+        self.f_global.assemble()
+        self._to_all.scatter(self.f_global, self._f_all, addv=PETSc.InsertMode.INSERT_VALUES)
+        return self._f_all.getArray().copy()
+
+    # ------------------------------------------------------------------ tangent
+    def tangent(self, D: np.ndarray) -> None:
+        """Fill the free-free tangent from this rank's material tangents D (p, 2, 3)."""
+        PETSc = _petsc()
+        kin, p = self.kin, self.points
+        B = kin.B[p]
+        G = kin.G[kin.point_facet[p]]                           # (p, 6)
+        w = kin.weight[p][:, None, None]
+        DB = np.einsum("pik,pkj->pij", D[:, :, :2], B) + D[:, :, 2:3] * G[:, None, :]
+        Ke = w * np.einsum("pki,pkj->pij", B, DB)               # (p, 6, 6)
+        data = np.bincount(self._slot, Ke.reshape(-1)[self._keep], self._nslots)
+        self.A.zeroEntries()
+        self.A.setValuesIJV(self._indptr, self._indices, data, addv=PETSc.InsertMode.ADD_VALUES,
+                            rowmap=self._rowmap)
+        self.A.assemble()
+
+    # ------------------------------------------------------------------ vectors
+    def set_rhs(self, r_free: np.ndarray) -> None:
+        r0, r1 = self.row_range
+        self.b.setArray(r_free[r0:r1])
+
+    def gather_solution(self) -> np.ndarray:
+        PETSc = _petsc()
+        self._x_to_all.scatter(self.x, self._x_all, addv=PETSc.InsertMode.INSERT_VALUES)
+        return self._x_all.getArray().copy()
+
+    def destroy(self) -> None:
+        for obj in (self.A, self.f_global, self._f_all, self.x, self.b, self._x_all,
+                    self._to_all, self._x_to_all):
+            obj.destroy()

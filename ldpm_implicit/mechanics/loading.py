@@ -1,0 +1,20 @@
+"""Loading type and platen contact of a uniaxial test (see mechanics/model.py)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+LOADINGS = ("compression", "tension")
+PLATENS = ("bonded", "frictionless")
+
+
+@dataclass(frozen=True)
+class Loading:
+    """kind: compression | tension; platens: bonded | frictionless (see module doc)."""
+
+    kind: str = "compression"
+    platens: str = "frictionless"
+
+    @property
+    def sign(self) -> float:
+        return -1.0 if self.kind == "compression" else 1.0

@@ -1,0 +1,115 @@
+"""A loaded specimen: lattice + kinematics + facet parameters + boundary conditions.
+
+Boundary conditions (docs/theory.md): the bottom platen is fixed; the top platen moves by
+``-d`` (compression) or ``+d`` (tension) along y, with u = theta = 0. Platen facets are elastic
+(the specimen-platen bond does not fail). ``bonded``: they carry shear (no slip);
+``frictionless``: their shear stress is zero, the edge cells slide freely along the platens,
+and the horizontal position is fixed by pinning u of the cell nearest the bottom centre.
+The lateral faces are free.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .facet_law import FacetResponse, FacetState, TensionConstants, facet_response
+from .facet_law import tension_constants as _tension_constants
+from .kinematics import Kinematics, build_kinematics
+from .loading import Loading
+from .params import FacetParams
+
+
+@dataclass(frozen=True)
+class Model:
+    kin: Kinematics
+    params: FacetParams
+    const: TensionConstants
+    platen_point: np.ndarray       # (P,) bool
+    shear_free: np.ndarray         # (P,) bool: frictionless platen points
+    prescribed: np.ndarray         # DOF indices with prescribed values
+    load_direction: np.ndarray     # (n_dofs,) prescribed displacement per unit load factor
+    top_v_dof: int
+    elastic: bool = False          # elastic-only facets (eq 22-23)
+
+    @property
+    def n_dofs(self) -> int:
+        return self.kin.n_dofs
+
+
+def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = False,
+                volumetric: str = "paper") -> Model:
+    kin = build_kinematics(lattice, volumetric)
+    n = lattice.n_cells
+    bottom, top = 3 * n, 3 * (n + 1)
+    platen_point = lattice.point_cells[:, 1] < 0
+    shear_free = platen_point & (loading.platens == "frictionless")
+    prescribed = list(range(bottom, bottom + 3)) + list(range(top, top + 3))
+    if loading.platens == "frictionless":
+        target = np.array([0.5 * lattice.width, 0.0])
+        k = int(np.argmin(np.hypot(*(lattice.centres - target).T)))
+        prescribed.append(3 * k)
+    direction = np.zeros(kin.n_dofs)
+    direction[top + 1] = loading.sign
+    return Model(kin, params, _tension_constants(params, lattice.lij[kin.point_facet]),
+                 platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic)
+
+
+def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
+             tangent: str = "consistent") -> FacetResponse:
+    """The facet law at ``points`` (indices) for strains ``eps`` = (eps_N, eps_T, eps_V) there;
+    platen points elastic, frictionless ones without shear."""
+    eN, eT, eV = eps
+    p = model.params
+    const = TensionConstants(model.const.sigma_t[points], model.const.H_t[points])
+    res = facet_response(p, const, eN, eT, eV, state, tangent=tangent, elastic=model.elastic)
+    plat = model.platen_point[points]
+    if model.elastic or not np.any(plat):
+        sN, sT, D = res.sigma_N, res.sigma_T, res.tangent
+    else:
+        el = facet_response(p, const, eN[plat], eT[plat], eV[plat], state.take(plat),
+                            tangent=tangent, elastic=True)
+        sN, sT = res.sigma_N.copy(), res.sigma_T.copy()
+        sN[plat], sT[plat] = el.sigma_N, el.sigma_T
+        D = res.tangent
+        if D is not None:
+            D = D.copy()
+            D[plat] = el.tangent
+    free = model.shear_free[points]
+    if np.any(free):
+        sT = np.where(free, 0.0, sT)
+        if D is not None:
+            D = D.copy()
+            D[free, 1, :] = 0.0
+    state_out = res.state
+    if np.any(plat) or np.any(free):
+        state_out = FacetState(res.state.eps_N, res.state.eps_T, sN, sT, res.state.eps_N_max,
+                               res.state.eps_T_max, res.state.yielded)
+    return FacetResponse(sN, sT, D, state_out)
+
+
+def affine_elastic_constants(lattice, params: FacetParams) -> dict[str, float]:
+    """E, nu of the lattice under an affine strain (the Voigt bound, plane, unit thickness):
+    C = (1/A) sum_p w_p E0 (a a^T + alpha b b^T), eps_N = a . eps, eps_T = b . eps, with
+    e = (c_j - c_i)/l; plus the ideal-network relations of docs/theory.md."""
+    kin_pf = lattice.point_facet
+    e = lattice.other_centre() - lattice.centres[lattice.facet_cells[:, 0]]
+    e = (e / np.hypot(*e.T)[:, None])[kin_pf]
+    n, t = lattice.point_normal, lattice.point_tangent
+
+    def voigt(v):   # v^T eps e for eps in Voigt (xx, yy, gamma_xy)
+        return np.column_stack([v[:, 0] * e[:, 0], v[:, 1] * e[:, 1],
+                                0.5 * (v[:, 0] * e[:, 1] + v[:, 1] * e[:, 0])])
+
+    w = lattice.point_length * lattice.lij[kin_pf]
+    a, b = voigt(n), voigt(t)
+    area = lattice.width * lattice.height
+    C = params.E0 * (np.einsum("p,pi,pj->ij", w, a, a)
+                     + params.alpha * np.einsum("p,pi,pj->ij", w, b, b)) / area
+    S = np.linalg.inv(C)
+    al = params.alpha
+    return {"E_affine_lattice": float(1.0 / S[1, 1]),
+            "nu_affine_lattice": float(-S[0, 1] / S[1, 1]),
+            "E_affine_ideal": 2 * params.E0 * (1 + al) / (3 + al),
+            "nu_affine_ideal": (1 - al) / (3 + al)}

@@ -1,0 +1,1 @@
+"""Stage 5: linear solves (PETSc KSP) and the quasi-static drivers."""
