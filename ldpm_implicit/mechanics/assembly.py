@@ -67,8 +67,17 @@ class Assembler:
         self._rowmap = touched.astype(PETSc.IntType)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(PETSc.IntType)
         self._indices = (uniq % nf).astype(PETSc.IntType)
-        self._slot = slot.ravel()
+        # entries of prescribed rows/columns go to one extra slot that is dropped
         self._nslots = len(uniq)
+        full = np.full(len(self._keep), self._nslots, dtype=np.int64)
+        full[self._keep] = slot.ravel()
+        self._slot = full
+        # this rank's operators, gathered once
+        self._B = np.ascontiguousarray(kin.B[self.points])
+        self._G = np.ascontiguousarray(kin.G[kin.point_facet[self.points]])
+        self._w = kin.weight[self.points]
+        self._wBt = np.ascontiguousarray(self._B.transpose(0, 2, 1) * self._w[:, None, None])
+        self._dofs = kin.dofs[self.points]
 
         self.f_global = PETSc.Vec().createMPI(n, comm=self.comm)
         self._to_all, self._f_all = PETSc.Scatter.toAll(self.f_global)
@@ -94,10 +103,9 @@ class Assembler:
 
         sigma_N, sigma_T: stresses (MPa) of this rank's points (``self.points``)."""
         PETSc = _petsc()
-        kin, p = self.kin, self.points
-        s = np.column_stack([sigma_N, sigma_T]) * kin.weight[p, None]
-        fe = np.einsum("pij,pi->pj", kin.B[p], s)               # (p, 6)
-        local = np.bincount(kin.dofs[p].ravel(), fe.ravel(), kin.n_dofs)
+        B, w = self._B, self._w
+        fe = B[:, 0, :] * (w * sigma_N)[:, None] + B[:, 1, :] * (w * sigma_T)[:, None]
+        local = np.bincount(self._dofs.ravel(), fe.ravel(), self.kin.n_dofs)
         touched = np.flatnonzero(local)
         self.f_global.zeroEntries()
         self.f_global.setValues(touched.astype(PETSc.IntType), local[touched],
@@ -110,13 +118,11 @@ class Assembler:
     def tangent(self, D: np.ndarray) -> None:
         """Fill the free-free tangent from this rank's material tangents D (p, 2, 3)."""
         PETSc = _petsc()
-        kin, p = self.kin, self.points
-        B = kin.B[p]
-        G = kin.G[kin.point_facet[p]]                           # (p, 6)
-        w = kin.weight[p][:, None, None]
-        DB = np.einsum("pik,pkj->pij", D[:, :, :2], B) + D[:, :, 2:3] * G[:, None, :]
-        Ke = w * np.einsum("pki,pkj->pij", B, DB)               # (p, 6, 6)
-        data = np.bincount(self._slot, Ke.reshape(-1)[self._keep], self._nslots)
+        # K_e = w B^T (D_2x2 B + D_V G): batched matmul beats einsum on these tiny axes
+        DB = D[:, :, :2] @ self._B
+        DB += D[:, :, 2:3] * self._G[:, None, :]
+        Ke = self._wBt @ DB                                     # (p, 6, 6)
+        data = np.bincount(self._slot, Ke.reshape(-1), self._nslots + 1)[:-1]
         self.A.zeroEntries()
         self.A.setValuesIJV(self._indptr, self._indices, data, addv=PETSc.InsertMode.ADD_VALUES,
                             rowmap=self._rowmap)

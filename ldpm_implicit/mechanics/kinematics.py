@@ -53,11 +53,10 @@ class Kinematics:
     def strains(self, q: np.ndarray, points: np.ndarray | None = None):
         """(eps_N, eps_T, eps_V) at the computational points (all, or ``points``)."""
         p = slice(None) if points is None else points
-        e = np.einsum("pij,pj->pi", self.B[p], q[self.dofs[p]])
-        facets = self.point_facet[p]
-        G = self.G[facets]
-        eps_v = np.einsum("pj,pj->p", G, q[self.dofs[p]])
-        return e[:, 0], e[:, 1], eps_v
+        qe = q[self.dofs[p]]
+        B = self.B[p]
+        eps_v = (self.G[self.point_facet[p]] * qe).sum(1)
+        return (B[:, 0] * qe).sum(1), (B[:, 1] * qe).sum(1), eps_v
 
 
 def body_index(lattice: Lattice, cells: np.ndarray) -> np.ndarray:

@@ -1,0 +1,80 @@
+"""Assembly per Newton iteration against one factorization, and each factor package's time.
+
+For the paper specimen (circles) and a 4 x 4 larger (16 x area) one, LDPM law at a strained
+state: facet-law pass + internal force + tangent assembly, vs factorization + solve.
+Run: .venv/bin/python benchmarks/bench_assembly.py
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ldpm_implicit.config import read_case  # noqa: E402
+from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
+from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
+from ldpm_implicit.mechanics.model import build_model  # noqa: E402
+from ldpm_implicit.solvers.linear import LinearSolver, factor_packages  # noqa: E402
+from ldpm_implicit.solvers.static import make_system, respond  # noqa: E402
+from ldpm_implicit.tessellation import tessellate  # noqa: E402
+
+
+def best(fn, repeats=5):
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return min(times)
+
+
+def main() -> None:
+    print("| specimen | DOFs | points | assembly: force + tangent (s) | iteration: strains + "
+          "facet law + assembly (s) | factorization + solve (s) | assembly / factorization | "
+          "per package: factor + solve (s) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for scale in (1, 4):
+        case = read_case(ROOT / "cases" / "paper_circles.toml")
+        case = dataclasses.replace(case, specimen=dataclasses.replace(
+            case.specimen, width=scale * 150.0, height=scale * 300.0))
+        meso, _ = generate_mesostructure(case)
+        lattice = tessellate(case, meso)
+        model = build_model(lattice, case.material.params, Loading("compression", "bonded"))
+        system = make_system(model)
+        q = 2e-4 * 300 * scale * model.load_direction
+        asm = system.assembler
+        t_iter = best(lambda: respond(system, q))
+        _, res = respond(system, q)
+        t_asm = best(lambda: (asm.internal_force(res.sigma_N, res.sigma_T),
+                              asm.tangent(res.tangent)))
+        per_package = {}
+        for package in ["petsc"] + factor_packages():
+            if package == "superlu_dist":
+                continue
+            solver = LinearSolver(asm.A, {"pc_factor_mat_solver_type": package},
+                                  prefix=f"bench_{package}_")
+            asm.set_rhs(np.ones(asm.n_free))
+
+            def factor_and_solve(solver=solver):
+                asm.A.assemble()            # a new matrix state: forces refactorization
+                asm.A.shift(0.0)
+                solver.solve(asm.b, asm.x)
+
+            per_package[package] = best(factor_and_solve, 3)
+            solver.destroy()
+        t_fac = per_package.get("mumps", per_package["petsc"])
+        pk = ", ".join(f"{k} {v:.3f}" for k, v in per_package.items())
+        print(f"| circles {150 * scale} x {300 * scale} | {asm.n_free} | {model.kin.n_points} | "
+              f"{t_asm:.4f} | {t_iter:.4f} | {t_fac:.4f} | {t_asm / t_fac:.2f} | {pk} |")
+        system.destroy()
+
+
+if __name__ == "__main__":
+    main()
