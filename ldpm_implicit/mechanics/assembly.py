@@ -98,13 +98,16 @@ class Assembler:
         return len(self.free)
 
     # ------------------------------------------------------------------ force
-    def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray) -> np.ndarray:
-        """Full internal force vector (all DOFs, on every rank) from this rank's points.
-
-        sigma_N, sigma_T: stresses (MPa) of this rank's points (``self.points``)."""
+    def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray,
+                       sigma_V: np.ndarray | None = None) -> np.ndarray:
+        """Full vector sum_p w_p (B_p^T (s_N, s_T) + G_f^T s_V) (all DOFs, every rank) from
+        this rank's points: the internal force for stresses (s_N, s_T) (MPa), or the
+        gradient of any per-point function of (eps_N, eps_T, eps_V) with those partials."""
         PETSc = _petsc()
         B, w = self._B, self._w
         fe = B[:, 0, :] * (w * sigma_N)[:, None] + B[:, 1, :] * (w * sigma_T)[:, None]
+        if sigma_V is not None:
+            fe += self._G * (w * sigma_V)[:, None]
         local = np.bincount(self._dofs.ravel(), fe.ravel(), self.kin.n_dofs)
         touched = np.flatnonzero(local)
         self.f_global.zeroEntries()

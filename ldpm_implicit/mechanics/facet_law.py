@@ -106,7 +106,8 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
         if want:
             D[it, :, :2] = res[4]
     if ic.size:
-        res = _compression(p, eps_N[ic], eps_T[ic], eps_V[ic], old.take(ic), tangent)
+        res = _compression(p, const.sigma_t[ic], const.H_t[ic], eps_N[ic], eps_T[ic],
+                           eps_V[ic], old.take(ic), tangent)
         sN[ic], sT[ic], yielded[ic] = res[:3]
         if want:
             D[ic] = res[3]
@@ -148,7 +149,9 @@ def tensile_boundary(p: FacetParams, sigma_t, H_t, omega, eps_max):
     sbt = s0 * g
     dz = np.where(act, -ds0 / p.E0, 0.0)
     dg = g * (-(dH * z + H * dz) / s0 + H * z * ds0 / s0**2)
-    return sbt, np.where(act, -H * g, 0.0), ds0 * g + s0 * dg
+    # at the peak itself (over = 0) the slope is the softening one: a zero tangent there
+    # would make a chain of facets singular exactly at its limit point
+    return sbt, np.where(over >= 0.0, -H * g, 0.0), ds0 * g + s0 * dg
 
 
 def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
@@ -168,8 +171,14 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
     was_open = old.eps_N > 0.0
     s_old = np.where(was_open, np.sqrt(old.sigma_N**2 + old.sigma_T**2 / a), 0.0)
     e_old = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), 0.0)
+    # opening from a closed state: continue from the shear the friction law gives at
+    # eps_N = 0 (|sigma_T| <= sigma_s), so sigma_T is continuous across eps_N = 0
+    if not np.all(was_open):
+        t0 = np.clip(old.sigma_T + a * p.E0 * (eT - old.eps_T), -p.sigma_s, p.sigma_s)
+        s_old = np.where(was_open, s_old, np.abs(t0) / np.sqrt(a))
+        e_old = np.where(was_open, e_old, np.sqrt(a) * aT)
     trial = s_old + p.E0 * (eps - e_old)
-    on_boundary = trial > sbt
+    on_boundary = trial >= sbt      # at the boundary itself: the loading (softening) slope
     sigma = np.minimum(sbt, np.maximum(0.0, trial))                         # (26)
     safe = np.where(eps > TINY_STRAIN, eps, 1.0)
     unstrained = eps <= TINY_STRAIN
@@ -204,6 +213,16 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
     D -= ratio[:, None, None] * direction[:, :, None] * de[:, None, :]
     D[unstrained] = np.diag([p.E0, a * p.E0])
     return sN, sT, eN_max, eT_max, D
+
+
+def tensile_damage(p: FacetParams, const: TensionConstants, state: FacetState) -> np.ndarray:
+    """1 - sigma_bt / sigma_0 at the history maxima (0: intact, -> 1: fully cracked), with
+    omega of the maxima: the damage measure of the crack maps."""
+    omega = np.arctan2(state.eps_N_max, np.sqrt(p.alpha) * state.eps_T_max)
+    eps_max = np.sqrt(state.eps_N_max**2 + p.alpha * state.eps_T_max**2)
+    sbt, _, _ = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)
+    s0, _ = sigma_0(p, const.sigma_t, omega)
+    return np.clip(1.0 - sbt / s0, 0.0, 1.0)
 
 
 # --------------------------------------------------------------------------- compression
@@ -247,7 +266,7 @@ def shear_boundary(p: FacetParams, sigma_N):
     return sbs, -(p.mu_0 - p.mu_inf) * e - p.mu_inf
 
 
-def _compression(p, eN, eT, eV, old: FacetState, tangent):
+def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent):
     sbc, dbc_dN, dbc_dV = compressive_boundary(p, eN, eV)
     was_closed = old.eps_N <= 0.0
     E = np.where(old.yielded, p.Ed_ratio * p.E0, p.E0)
@@ -258,6 +277,18 @@ def _compression(p, eN, eT, eV, old: FacetState, tangent):
     # friction (40)-(42): elastic predictor, radial return onto |sigma_T| <= sigma_bs
     ET = p.alpha * p.E0
     trial_T = old.sigma_T + ET * (eT - old.eps_T)
+    dtrial = np.full(eN.shape, ET)
+    opened = ~was_closed
+    if np.any(opened):
+        # closing from an open state: start from the tensile branch's shear at eps_N = 0,
+        # so that sigma_T is continuous across eps_N = 0
+        sub = old.take(opened)
+        t = _tension(p, sigma_t[opened], H_t[opened], np.zeros(int(opened.sum())),
+                     eT[opened], sub,
+                     "consistent" if tangent != "none" else "none")
+        trial_T[opened] = t[1]
+        if tangent != "none":
+            dtrial[opened] = t[4][:, 1, 1]
     sbs, dbs = shear_boundary(p, sN)
     sbs = np.maximum(sbs, 0.0)
     sliding = np.abs(trial_T) > sbs
@@ -269,13 +300,13 @@ def _compression(p, eN, eT, eV, old: FacetState, tangent):
     if tangent == "secant":
         D[:, 0, 0], D[:, 1, 1] = E, ET
         return sN, sT, yielded, D
-    elastic_N = (trial_N < 0.0) & ~crushed
+    elastic_N = (trial_N <= 0.0) & ~crushed   # at eps_N = 0 from rest: elastic
     dN_de = np.where(crushed, dbc_dN, 0.0) * -1.0          # sigma_N = -sigma_bc
     dN_dv = np.where(crushed, dbc_dV, 0.0) * -1.0
     dN_de = np.where(elastic_N, np.where(was_closed, E, p.E0), dN_de)
     D[:, 0, 0], D[:, 0, 2] = dN_de, dN_dv
     slope = np.sign(trial_T) * np.where(sbs > 0.0, dbs, 0.0)
     D[:, 1, 0] = np.where(sliding, slope * dN_de, 0.0)
-    D[:, 1, 1] = np.where(sliding, 0.0, ET)
+    D[:, 1, 1] = np.where(sliding, 0.0, dtrial)
     D[:, 1, 2] = np.where(sliding, slope * dN_dv, 0.0)
     return sN, sT, yielded, D

@@ -20,6 +20,8 @@ from .kinematics import Kinematics, build_kinematics
 from .loading import Loading
 from .params import FacetParams
 
+TANGENT_FLOOR = 1e-6
+
 
 @dataclass(frozen=True)
 class Model:
@@ -56,6 +58,13 @@ def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = 
                  platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic)
 
 
+def force_controlled(model: Model) -> Model:
+    """The same model with the top platen's v free, to be loaded by a platen force."""
+    from dataclasses import replace
+
+    return replace(model, prescribed=model.prescribed[model.prescribed != model.top_v_dof])
+
+
 def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
              tangent: str = "consistent") -> FacetResponse:
     """The facet law at ``points`` (indices) for strains ``eps`` = (eps_N, eps_T, eps_V) there;
@@ -82,6 +91,12 @@ def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
         if D is not None:
             D = D.copy()
             D[free, 1, :] = 0.0
+    if D is not None and TANGENT_FLOOR > 0 and not model.elastic:
+        # a cell whose facets have all cracked open would make the matrix singular: a floor
+        # of 1e-6 of the elastic stiffness in the tangent only (stresses are untouched)
+        D = D.copy() if D is res.tangent else D
+        D[:, 0, 0] += TANGENT_FLOOR * p.E0
+        D[:, 1, 1] += TANGENT_FLOOR * p.alpha * p.E0
     state_out = res.state
     if np.any(plat) or np.any(free):
         state_out = FacetState(res.state.eps_N, res.state.eps_T, sN, sT, res.state.eps_N_max,

@@ -83,17 +83,24 @@ class LinearSolver:
         try:
             self.ksp.solve(b, x)
         except PETSc.Error as exc:
+            self._reset()
             raise SolverError(f"linear solve failed ({self.description}): PETSc error "
                               f"{exc.ierr}; the system is probably singular (a body without "
                               "supports or facets)") from None
         reason = self.ksp.getConvergedReason()
         if reason <= 0 or not np.all(np.isfinite(x.getArray())):
+            self._reset()
             names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items()
                      if isinstance(v, int)}
             raise SolverError(f"linear solve failed ({self.description}): "
                               f"{names.get(reason, reason)}; the system is probably singular "
                               "(a body without supports or facets)")
         return self.ksp.getIterationNumber()
+
+    def _reset(self) -> None:
+        """Forget a failed factorization, so that the next matrix is factored afresh."""
+        self.ksp.reset()
+        self.ksp.setOperators(self.A)
 
     def destroy(self) -> None:
         self.ksp.destroy()

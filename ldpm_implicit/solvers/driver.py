@@ -1,0 +1,339 @@
+"""The quasi-static step driver: load steps, adaptive step length, control switching, energy.
+
+Start: one elastic solve gives the platen displacement at which the first facet reaches its
+strength (the "first event"); the first step goes exactly there, so no step skips the onset of
+softening. Then the chosen control runs: ``arc_length`` and ``indirect`` at once (their first
+step length = what the initial displacement step would have been in their unit);
+``dissipation`` once the structure dissipates (Verhoosel et al. 2009): while the dissipation
+constraint is blind (tangent and secant still alike), a step is taken in displacement control.
+
+The facet state is committed only at converged steps. Step length: x ``grow`` after a step of
+at most ``easy_iterations`` iterations, halved after a failed attempt (at most ``max_cuts`` in a
+row, never below ``min_step`` x the control's first step), and a step in which more than
+``max_new_cracks`` of the points start to soften is cut too. The run stops with a stated reason
+and keeps every converged step.
+
+Energy per converged step (N mm per mm thickness): external work sum 1/2 (P_n + P_n+1) d_delta,
+internal work sum_p w_p 1/2 (s_n + s_n+1) . d_eps, stored elastic energy
+sum_p w_p (s_N^2 / E_N + s_T^2 / (alpha E_0)) / 2, and the dissipation (internal work minus
+stored energy), split into points in tension (fracture) and in compression (friction, pore
+collapse).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..mechanics.facet_law import (
+    TensionConstants,
+    facet_response,
+    sigma_0,
+    tensile_damage,
+)
+from .controls import (
+    ArcLength,
+    ExactDissipation,
+    StepFailure,
+    displacement_control,
+    dissipation_control,
+    indirect_control,
+)
+from .newton import NewtonSettings, newton_step
+from .static import System, respond, solve_free
+
+CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
+
+
+@dataclass(frozen=True)
+class PathSettings:
+    """How a run follows the load path (units: mm, N/mm; steps in the control's unit)."""
+
+    control: str = "dissipation"
+    arc_length: str = "cylindrical"        # or "spherical" (psi set from the first step)
+    initial_strain_step: float = 2e-5      # axial strain of a displacement step at the start
+    grow: float = 1.5
+    easy_iterations: int = 6
+    max_growth: float = 30.0               # step <= this x the control's first step
+    max_cuts: int = 10
+    min_step: float = 1e-4                 # stop when the step is below this x the first
+    max_steps: int = 3000
+    stop_post_peak: float = 0.2            # stop below this fraction of the peak (0: never)
+    max_axial_strain: float = 0.02
+    jump_fraction: float = 0.25            # a drop of the load > this x peak in one step
+    blind_ratio: float = 1e-3              # dissipation constraint blind below this
+    max_new_cracks: float = 0.005          # fraction of points (>= 2) newly softening a step
+    newton: NewtonSettings = field(default_factory=NewtonSettings)
+    fallback: bool = True                  # retry a failed full-Newton step with secants
+
+
+@dataclass
+class StepRecord:
+    step: int
+    force: float            # platen force P (N/mm), positive in the loading direction
+    displacement: float     # platen displacement (mm), positive in the loading direction
+    gauge: float            # the lateral (or control) gauge (mm)
+    external_work: float
+    internal_work: float
+    elastic_energy: float
+    dissipated_tension: float
+    dissipated_compression: float
+    iterations: int
+    control: str
+    step_length: float
+    jump: bool = False
+
+    @property
+    def dissipated(self) -> float:
+        return self.dissipated_tension + self.dissipated_compression
+
+
+@dataclass
+class PathResult:
+    records: list[StepRecord]
+    stop_reason: str
+    failures: list[tuple[int, str]]
+    iterations: int
+    factorizations: int
+    wall_time_s: float
+    q: np.ndarray
+    loose_steps: int = 0       # steps accepted on the loose tolerance
+
+    @property
+    def peak_force(self) -> float:
+        return max((r.force for r in self.records), default=0.0)
+
+
+@dataclass
+class _Energy:
+    """Running energy sums; per-point arrays are this rank's points."""
+
+    n: int
+    external: float = 0.0
+    internal: float = 0.0
+
+    def __post_init__(self):
+        self.tension = np.zeros(self.n)
+        self.compression = np.zeros(self.n)
+
+
+def follow_path(system: System, settings: PathSettings, height: float, width: float,
+                gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
+                on_step: Callable | None = None) -> PathResult:
+    """Trace the load path of ``system`` (top platen loaded by a force, see controls.py).
+
+    gauge: DOF combination for indirect control; lateral: the gauge reported each step
+    (default: the control gauge). on_step(record, q, state) runs after each converged step."""
+    if settings.control not in CONTROLS:
+        raise ValueError(f"control = {settings.control!r}: must be one of {CONTROLS}")
+    if settings.control == "indirect" and gauge is None:
+        raise ValueError("indirect control needs a gauge")
+    t_start = time.perf_counter()
+    model, asm = system.model, system.assembler
+    p, f_hat, free = model.params, model.load_direction, asm.free
+    report = lateral if lateral is not None else gauge
+    q, lam = np.zeros(model.n_dofs), 0.0
+    f_old, res0 = respond(system, q)          # elastic tangent for the first predictor
+    predictor_D = res0.tangent
+    force_floor = 1e-3 * p.sigma_t * width
+    const = TensionConstants(model.const.sigma_t[system.points], model.const.H_t[system.points])
+    damage_old = np.zeros(len(system.points))
+    crack_limit = max(2.0, settings.max_new_cracks * model.kin.n_points)
+    energy = _Energy(len(system.points))
+    records: list[StepRecord] = []
+    failures: list[tuple[int, str]] = []
+
+    # first event, and each control's first step length from the unit elastic solution
+    dq_unit = solve_free(system, f_hat[free])
+    dq_unit /= float(f_hat[free] @ dq_unit)              # unit platen displacement
+    tau0 = settings.initial_strain_step * height
+    first = {"displacement": tau0, "indirect": abs(float(gauge[free] @ dq_unit)) * tau0
+             if gauge is not None else 0.0,
+             "arc_length": float(np.linalg.norm(dq_unit)) * tau0, "dissipation": 0.0,
+             "dissipation_secant": 0.0}
+    tau = dict(first)
+    event = _first_event(system, dq_unit, free, model.n_dofs)
+    tau["displacement"] = min(event, settings.max_axial_strain * height) \
+        if np.isfinite(event) else tau0
+    control = "displacement"
+    psi = 0.0
+    prev_increment = None
+    peak, passed_peak = 0.0, False
+    iterations = factorizations = 0
+    cuts, step = 0, 0
+    max_secant = 0.0
+    loose_steps = 0
+    fallback = replace(settings.newton, newton="secant",
+                       max_iterations=4 * settings.newton.max_iterations)
+    stop = f"maximum number of steps ({settings.max_steps}) reached"
+    while step < settings.max_steps:
+        ctrl = control
+        try:
+            constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
+                                     prev_increment, free, settings.blind_ratio, system,
+                                     predictor_D)
+        except StepFailure:
+            ctrl = "displacement"      # dissipation still blind: a displacement step
+            constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
+                                     prev_increment, free, settings.blind_ratio, system)
+        result = newton_step(system, q, lam, f_hat, constraint, settings.newton,
+                             max(force_floor, peak))
+        if not result.converged and settings.newton.newton == "full" and settings.fallback:
+            # the same step again with secant iterations: slower, but they do not cycle
+            iterations += result.iterations
+            asm.tangent(predictor_D)
+            result = newton_step(system, q, lam, f_hat, constraint, fallback, force_scale=max(
+                force_floor, peak))
+        iterations += result.iterations
+        factorizations += 0 if settings.newton.newton == "modified" else result.iterations
+        damage = tensile_damage(p, const, result.state) if result.converged else None
+        new_cracks = _sum(asm, np.sum((damage > 0) & (damage_old == 0))) if result.converged \
+            else 0.0
+        too_many = new_cracks > crack_limit and tau[ctrl] > 4 * settings.min_step * first[ctrl]
+        if not result.converged or too_many:
+            reason = result.reason if not result.converged else \
+                f"{new_cracks:.0f} points started to soften in one step"
+            failures.append((step + 1, f"{ctrl}: {reason} (step {tau[ctrl]:.3g})"))
+            cuts += 1
+            asm.tangent(predictor_D)          # the same predictor for the retry
+            tau[ctrl] *= 0.5
+            if cuts > settings.max_cuts or tau[ctrl] < settings.min_step * first[ctrl]:
+                stop = (f"step {step + 1}: {ctrl} failed {cuts} times in a row, step "
+                        f"{tau[ctrl]:.3g} (last: {reason})")
+                break
+            continue
+        step += 1
+        cuts = 0
+        loose_steps += int(result.loose)
+        dq = result.q - q
+        _account(energy, system, result, q, lam, f_old, f_hat)
+        jump = peak > 0 and lam - result.lam > settings.jump_fraction * peak
+        if jump:
+            failures.append((step, f"{ctrl}: the load dropped by "
+                                   f"{(lam - result.lam) / peak:.0%} of the peak in one step"))
+        q, lam, f_old = result.q, result.lam, result.f_int
+        system.state, damage_old = result.state, damage
+        if result.tangent is not None:      # the matrix holds this tangent now
+            predictor_D = result.tangent
+        rec = StepRecord(step, lam, float(f_hat @ q),
+                         float(report @ q) if report is not None else 0.0,
+                         energy.external, energy.internal,
+                         _sum(asm, _elastic_energy(system, system.state).sum()),
+                         _sum(asm, energy.tension.sum()), _sum(asm, energy.compression.sum()),
+                         result.iterations, ctrl, tau[ctrl], jump)
+        records.append(rec)
+        if on_step is not None:
+            on_step(rec, q, system.state)
+        peak = max(peak, lam)
+        passed_peak = passed_peak or lam < 0.98 * peak
+        # ---- the next step's control and length
+        if step == 1:
+            tau["displacement"] = tau0
+            if settings.control != "displacement":
+                control = settings.control
+            if settings.control == "arc_length" and settings.arc_length == "spherical":
+                psi = float(np.linalg.norm(dq_unit)) / max(abs(lam) / max(rec.displacement,
+                                                                          1e-300), 1e-300)
+        elif result.iterations <= settings.easy_iterations:
+            cap = (0.05 * max_secant if ctrl.startswith("dissipation")
+                   else settings.max_growth * first[ctrl])
+            tau[ctrl] = min(tau[ctrl] * settings.grow, cap)
+        max_secant = max(max_secant, 0.5 * lam * rec.displacement)
+        if control.startswith("dissipation") and first[control] == 0.0:
+            # 1/1000 of the secant energy at the first event; later capped at 5 % of the
+            # largest secant energy so far
+            first[control] = tau[control] = 1e-3 * max_secant
+        prev_increment = dq[free]
+        if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
+            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
+            break
+        if abs(rec.displacement) / height >= settings.max_axial_strain:
+            stop = f"maximum axial strain {settings.max_axial_strain} reached"
+            break
+    return PathResult(records, stop, failures, iterations, factorizations,
+                      time.perf_counter() - t_start, q, loose_steps)
+
+
+def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio, system,
+                predictor_D=None):
+    fh = f_hat[free]
+    if control == "displacement":
+        return displacement_control(fh, tau)
+    if control == "indirect":
+        return indirect_control(gauge[free], tau)
+    if control in ("dissipation", "dissipation_secant"):
+        # blind while (almost) nothing dissipates: the dissipation rate per unit load
+        # against the work rate (or, secant form: tangent and secant compliance alike)
+        dq_f = solve_free(system, fh)
+        work_rate = abs(lam * float(fh @ dq_f))
+        if control == "dissipation":
+            c = ExactDissipation(system, tau, SimpleNamespace(tangent=predictor_D))
+            rate = abs(float(c.h_q @ dq_f))
+        else:
+            c = dissipation_control(fh, q[free], lam, tau)
+            rate = abs(float(c.h_q @ dq_f) + c.h_l)
+            work_rate = 0.5 * (work_rate + abs(float(fh @ q[free])))
+        if rate <= blind_ratio * work_rate:
+            raise StepFailure("dissipation: blind (no dissipation yet)")
+        return c
+    return ArcLength(tau, psi, float(fh @ fh), prev)
+
+
+def _first_event(system: System, dq_unit, free, n_dofs) -> float:
+    """Platen displacement (mm) at which the first facet reaches its strength, elastically:
+    tension sigma / sigma_0(omega), compression |sigma_N| / sigma_c0, shear |sigma_T| / sigma_s.
+    """
+    model = system.model
+    q = np.zeros(n_dofs)
+    q[free] = dq_unit
+    eN, eT, eV = model.kin.strains(q, system.points)
+    p = model.params
+    pts = system.points
+    const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
+    el = facet_response(p, const, eN, eT, eV, system.state, tangent="none", elastic=True)
+    inner = ~model.platen_point[pts]
+    omega = np.arctan2(eN, np.sqrt(p.alpha) * np.abs(eT))
+    s0, _ = sigma_0(p, const.sigma_t, omega)
+    ratio = np.where(eN > 0, np.sqrt(el.sigma_N**2 + el.sigma_T**2 / p.alpha) / s0,
+                     np.maximum(np.abs(el.sigma_N) / p.sigma_c0, np.abs(el.sigma_T) / p.sigma_s))
+    r = float(np.max(ratio[inner], initial=0.0))
+    r = -_sum(system.assembler, -r, op="min") if system.assembler.size > 1 else r
+    return (1.0 + 1e-9) / r if r > 0 else np.inf
+
+
+def _account(energy: _Energy, system: System, result, q, lam, f_old, f_hat) -> None:
+    dq = result.q - q
+    energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
+    energy.internal += 0.5 * float((f_old + result.f_int) @ dq)
+    old, new = system.state, result.state
+    w = system.model.kin.weight[system.points]
+    work = w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)
+                      + (old.sigma_T + new.sigma_T) * (new.eps_T - old.eps_T))
+    d = work - (_elastic_energy(system, new) - _elastic_energy(system, old))
+    tension = new.eps_N > 0
+    energy.tension += np.where(tension, d, 0.0)
+    energy.compression += np.where(tension, 0.0, d)
+
+
+def _elastic_energy(system: System, state) -> np.ndarray:
+    p = system.model.params
+    w = system.model.kin.weight[system.points]
+    EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
+    return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))
+
+
+def _sum(asm, value, op: str = "sum") -> float:
+    """A per-rank number summed (or maximised, op="min" of negatives) over the ranks."""
+    if asm.size == 1:
+        return float(value)
+    from petsc4py import PETSc
+
+    v = PETSc.Vec().createMPI((1, asm.size), comm=asm.comm)
+    v.setArray([float(value)])
+    out = v.sum() if op == "sum" else v.min()[1]
+    v.destroy()
+    return float(out)
