@@ -1,0 +1,127 @@
+"""Quasi-static solvers: path following through a snap-back, energy, history, convergence."""
+
+import numpy as np
+import pytest
+
+from ldpm_implicit.cases_lib import Chain
+from ldpm_implicit.mechanics.params import FacetParams
+from ldpm_implicit.solvers.driver import PathSettings, follow_path
+from ldpm_implicit.solvers.newton import NewtonSettings
+from ldpm_implicit.solvers.static import make_system
+
+P = FacetParams()
+
+
+def run_chain(n, control, **kw):
+    chain = Chain(n)
+    model = chain.model(P)
+    system = make_system(model)
+    gauge = np.zeros(model.n_dofs)          # the opening of the weak facet
+    gauge[3 * (chain.weak + 1) + 1], gauge[3 * chain.weak + 1] = 1.0, -1.0
+    settings = PathSettings(control=control, initial_strain_step=2e-6, stop_post_peak=0.1,
+                            **kw)
+    result = follow_path(system, settings, chain.height, chain.b, gauge=gauge)
+    system.destroy()
+    return chain, result
+
+
+def closed_form_error(chain, result):
+    F = np.array([r.force for r in result.records])
+    d = np.array([r.displacement for r in result.records])
+    k = int(np.argmax(F))
+    softening = np.arange(len(F)) > k
+    return np.abs(d - chain.closed_form(P, F / chain.b, softening)).max() / d[k], F, d, k
+
+
+@pytest.mark.parametrize("control", ["indirect", "dissipation", "dissipation_secant"])
+def test_chain_snap_back_follows_the_closed_form(control):
+    chain, result = run_chain(20, control)
+    err, F, d, k = closed_form_error(chain, result)
+    assert "post-peak target" in result.stop_reason, result.stop_reason
+    assert err < 0.01
+    assert d[k:].min() < 0.7 * d[k]                 # through the snap-back
+    assert F[-1] < 0.1 * F[k] * 1.01
+    assert abs(F[k] / chain.b / (0.95 * P.sigma_t) - 1) < 1e-5   # the first event exactly
+
+
+@pytest.mark.parametrize("control", ["displacement", "arc_length"])
+def test_methods_that_cannot_turn_the_snap_back_report_it(control):
+    chain, result = run_chain(20, control)
+    F = np.array([r.force for r in result.records])
+    reached = F[-1] < 0.5 * F.max()
+    jumped = any(r.jump for r in result.records)
+    # either stopped with a stated reason before the descending branch, or flagged the jump
+    assert (not reached and "failed" in result.stop_reason) or jumped
+    assert result.failures
+
+
+def test_without_snap_back_displacement_control_passes():
+    chain, result = run_chain(3, "displacement")          # (n - 1) < E0 / H: no snap-back
+    err, F, d, k = closed_form_error(chain, result)
+    assert "post-peak target" in result.stop_reason and err < 0.01
+
+
+@pytest.mark.parametrize("control", ["indirect", "dissipation"])
+def test_energy_balance_every_step(control):
+    chain, result = run_chain(20, control)
+    for r in result.records:
+        balance = r.elastic_energy + r.dissipated
+        assert abs(r.external_work - balance) <= 0.01 * abs(r.external_work) + 1e-12
+    last = result.records[-1]
+    # the weak facet's fracture energy: G_t' x width, G_t' = l_t sigma_t'^2 / (2 E0)
+    g = P.l_t * (0.95 * P.sigma_t) ** 2 / (2 * P.E0) * chain.b
+    assert 0.7 * g < last.dissipated_tension < g
+
+
+def test_rerunning_a_failed_step_gives_the_same_result():
+    """A step that fails (too few iterations) and is retried at half length gives what a run
+    with that half length gives from the same state: failures leave no trace."""
+    chain = Chain(6)
+    out = []
+    for max_it in (2, 30):
+        system = make_system(chain.model(P))
+        s = PathSettings(control="displacement", initial_strain_step=4e-6, max_steps=12,
+                         stop_post_peak=0, fallback=False,
+                         newton=NewtonSettings(max_iterations=max_it, tol_force_loose=0.0))
+        res = follow_path(system, s, chain.height, chain.b)
+        out.append(res)
+        system.destroy()
+    failed, clean = out
+    assert failed.failures                       # the 2-iteration run had to cut steps
+    # compare the states at equal platen displacement
+    d_clean = {round(r.displacement, 14): r.force for r in clean.records}
+    common = [(r.force, d_clean[round(r.displacement, 14)]) for r in failed.records
+              if round(r.displacement, 14) in d_clean]
+    assert common
+    for a, b in common:
+        assert abs(a - b) <= 1e-9 * abs(b)
+
+
+def test_newton_converges_quadratically_on_a_hardening_step():
+    """Compression of the chain past sigma_c0 on the exponential compaction branch: smooth,
+    so the residual ratio r_k+1 / r_k^2 stays bounded."""
+    from dataclasses import replace
+
+    from ldpm_implicit.solvers.controls import displacement_control
+    from ldpm_implicit.solvers.newton import newton_step
+    from ldpm_implicit.solvers.static import respond
+
+    chain = Chain(4)
+    model = chain.model(P)
+    model = replace(model, load_direction=-model.load_direction)      # compression
+    system = make_system(model)
+    q = np.zeros(model.n_dofs)
+    respond(system, q)
+    free = system.assembler.free
+    eps_c1 = P.kappa_c0 * P.sigma_c0 / P.E0
+    target = 1.5 * eps_c1 * chain.height
+    res = newton_step(system, q, 0.0, model.load_direction,
+                      displacement_control(model.load_direction[free], target),
+                      NewtonSettings(tol_force=1e-12, line_search=0), 1.0)
+    r = np.array(res.residuals)
+    assert res.converged and len(r) >= 4
+    tail = r[-4:]
+    ratios = tail[1:] / tail[:-1] ** 2
+    assert np.all(ratios[np.isfinite(ratios)] < 1e3 / max(tail[0], 1e-300))
+    # superlinear: each residual far below the previous one
+    assert np.all(tail[1:] < 0.2 * tail[:-1])
