@@ -151,16 +151,83 @@ def cmd_run(args: argparse.Namespace) -> int:
     case, meso, gen = mesostructure_for(Path(args.case), out, progress=not args.quiet)
     case.require_loading()
     lattice = tessellate(case, meso)
+    base = {"case": case.name, "seed": case.seed,
+            "tessellation": tessellation_summary(lattice, meso)}
     if case.material.law != "elastic":
-        raise CaseError("[material] law = 'ldpm': the nonlinear solvers are not available "
-                        "yet; use law = 'elastic'")
-    summary = {"case": case.name, "seed": case.seed,
-               "tessellation": tessellation_summary(lattice, meso),
-               **run_elastic(case, meso, lattice, out)}
+        summary = {**base, **run_nonlinear(case, lattice, out, progress=not args.quiet)}
+        _write_json(out / "summary.json", summary)
+        print(f"{case.name}: peak {summary['peak_stress']:.2f} MPa at strain "
+              f"{summary['strain_at_peak']:.2e}, {summary['steps']} steps, "
+              f"{summary['iterations']} iterations, {summary['wall_time_s']:.1f} s; "
+              f"{summary['stop_reason']} -> {out}")
+        return 0
+    if case.require_loading().displacement <= 0:
+        raise CaseError("[loading] displacement: an elastic run needs a value > 0 (mm)")
+    summary = {**base, **run_elastic(case, meso, lattice, out)}
     _write_json(out / "summary.json", summary)
     print(f"{case.name}: E_apparent = {summary['E_apparent']:.0f} MPa, nu_apparent = "
           f"{summary['nu_apparent']:.3f}, {summary['n_dofs']} DOFs, {summary['solver']} -> {out}")
     return 0
+
+
+def run_nonlinear(case, lattice, out: Path, progress: bool = True) -> dict:
+    """LDPM run along the load path: curve.csv, curve.png; converged steps are written even
+    when the path following stops early (the stop reason says why)."""
+    import dataclasses
+
+    from .cases_lib import lateral_gauge
+    from .io.curves import curve_rows, curve_summary, save_curve_png, write_curve
+    from .mechanics.model import build_model, force_controlled
+    from .solvers.driver import PathSettings, follow_path
+    from .solvers.newton import NewtonSettings
+    from .solvers.static import make_system
+
+    load = case.require_loading()
+    sc = case.solver
+    t0 = time.perf_counter()
+    model = force_controlled(build_model(lattice, case.material.params, load.loading(),
+                                         volumetric=case.material.volumetric))
+    system = make_system(model, sc.petsc_options)
+    lateral = lateral_gauge(lattice, case.aggregates.d_max)
+    settings = PathSettings(control=sc.control, arc_length=sc.arc_length,
+                            initial_strain_step=sc.initial_strain_step, max_steps=sc.max_steps,
+                            stop_post_peak=sc.stop_post_peak,
+                            max_axial_strain=sc.max_axial_strain,
+                            newton=NewtonSettings(newton=sc.newton))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(desc=case.name, unit="step", disable=None)
+
+    def on_step(rec, q, state):
+        if bar is not None:
+            bar.update()
+            bar.set_postfix_str(f"P={rec.force:.4g} N/mm, stress={rec.force / lattice.width:.3g}"
+                                f" MPa, it={rec.iterations}, {rec.control}")
+
+    try:
+        res = follow_path(system, settings, lattice.height, lattice.width, gauge=lateral,
+                          lateral=lateral, on_step=on_step)
+    finally:
+        if bar is not None:
+            bar.close()
+    rows = curve_rows(res.records, lattice.height, lattice.width)
+    summary = {"law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
+               "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
+               "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
+               "steps": len(rows), "iterations": res.iterations,
+               "loose_steps": res.loose_steps, "stop_reason": res.stop_reason,
+               "failures": [f"step {k}: {m}" for k, m in res.failures[-20:]],
+               "wall_time_s": time.perf_counter() - t0}
+    if rows:
+        write_curve(out / "curve.csv", rows)
+        save_curve_png(out / "curve.png", rows, f"{case.name} ({load.kind})")
+        summary.update(curve_summary(rows, sc.stop_post_peak or 0.2))
+    else:
+        summary.update({"peak_stress": float("nan"), "strain_at_peak": float("nan")})
+    system.destroy()
+    return summary
 
 
 def cmd_generate(args: argparse.Namespace) -> int:

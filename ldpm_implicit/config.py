@@ -119,9 +119,18 @@ class LoadingCase:
 
 @dataclass(frozen=True)
 class SolverConfig:
-    """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg")."""
+    """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg"); the path
+    following of nonlinear runs (docs/solvers.md): control, arc_length, newton,
+    initial_strain_step, max_steps, stop_post_peak, max_axial_strain."""
 
     petsc_options: dict = field(default_factory=dict)
+    control: str = "dissipation"
+    arc_length: str = "cylindrical"
+    newton: str = "full"
+    initial_strain_step: float = 2e-5
+    max_steps: int = 3000
+    stop_post_peak: float = 0.2
+    max_axial_strain: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -208,7 +217,7 @@ def _parse_material(t: Table) -> Material:
 def _parse_loading(t: Table) -> LoadingCase:
     kind = t.choice("kind", LOADINGS)
     platens = t.choice("platens", PLATENS, "frictionless")
-    displacement = t.number("displacement", lo=0.0, lo_open=True, unit="mm")
+    displacement = t.number("displacement", 0.0, lo=0.0, unit="mm")
     t.finish()
     return LoadingCase(kind, platens, displacement)
 
@@ -220,8 +229,19 @@ def _parse_solver(t: Table) -> SolverConfig:
         if not isinstance(value, (str, int, float)) or isinstance(value, bool):
             raise CaseError(f"[solver.petsc_options] {key}: must be a string or number")
         out[str(key).lstrip("-")] = str(value)
+    d = SolverConfig()
+    cfg = SolverConfig(
+        out,
+        t.choice("control", ("displacement", "arc_length", "indirect", "dissipation",
+                             "dissipation_secant"), d.control),
+        t.choice("arc_length", ("cylindrical", "spherical"), d.arc_length),
+        t.choice("newton", ("full", "modified", "secant"), d.newton),
+        t.number("initial_strain_step", d.initial_strain_step, lo=0.0, hi=1e-2, lo_open=True),
+        t.integer("max_steps", d.max_steps, lo=1, hi=10**6),
+        t.number("stop_post_peak", d.stop_post_peak, lo=0.0, hi=1.0, hi_open=True),
+        t.number("max_axial_strain", d.max_axial_strain, lo=0.0, hi=1.0, lo_open=True))
     t.finish()
-    return SolverConfig(out)
+    return cfg
 
 
 def _parse_tessellation(t: Table, agg: Aggregates, specimen: Specimen) -> Tessellation:

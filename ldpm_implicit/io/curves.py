@@ -1,0 +1,71 @@
+"""Nonlinear run outputs: curve.csv, curve.png and the summary figures of a load path."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
+                 "dissipated_energy", "external_work", "iterations", "control")
+CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = platen force / "
+             "width (MPa), both positive in the loading direction (compression positive in a "
+             "compression run); lateral_strain = lateral expansion / width; energies in "
+             "N mm per mm thickness")
+
+
+def curve_rows(records, height: float, width: float) -> list[tuple]:
+    return [(r.step, r.displacement / height, r.force / width, r.gauge / width,
+             r.dissipated, r.external_work, r.iterations, r.control) for r in records]
+
+
+def write_curve(path: str | Path, rows) -> None:
+    with open(path, "w") as fh:
+        fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
+        for r in rows:
+            fh.write(f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
+                     f"{r[6]},{r[7]}\n")
+
+
+def read_curve(path: str | Path) -> dict[str, np.ndarray]:
+    """curve.csv as columns (numbers as floats, ``control`` as strings)."""
+    lines = [ln for ln in Path(path).read_text().splitlines() if not ln.startswith("#")]
+    names = lines[0].split(",")
+    rows = [ln.split(",") for ln in lines[1:] if ln]
+    out = {}
+    for j, name in enumerate(names):
+        col = [r[j] for r in rows]
+        out[name] = np.array(col) if name == "control" else np.array(col, dtype=float)
+    return out
+
+
+def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
+    """Peak, strain at peak, initial modulus and the work done up to the point where the
+    stress first falls to ``stop_fraction`` of the peak after it (or to the end)."""
+    strain = np.array([r[1] for r in rows])
+    stress = np.array([r[2] for r in rows])
+    work = np.array([r[5] for r in rows])
+    k = int(np.argmax(stress))
+    after = np.flatnonzero((np.arange(len(stress)) > k) & (stress <= stop_fraction * stress[k]))
+    end = int(after[0]) if after.size else len(stress) - 1
+    return {"peak_stress": float(stress[k]), "strain_at_peak": float(strain[k]),
+            "E_apparent": float(stress[0] / strain[0]) if strain[0] else float("nan"),
+            "energy_to_20pct_post_peak": float(work[end]),
+            "reached_20pct_post_peak": bool(after.size)}
+
+
+def save_curve_png(path: str | Path, rows, title: str = "") -> None:
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    strain = np.array([r[1] for r in rows])
+    stress = np.array([r[2] for r in rows])
+    fig, ax = plt.subplots(figsize=(5, 3.6))
+    ax.plot(1e3 * strain, stress, "-", lw=1.2)
+    ax.set_xlabel("axial strain (‰)")
+    ax.set_ylabel("axial stress (MPa)")
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)

@@ -1,0 +1,73 @@
+"""ldpm run with the LDPM law: a small tension specimen to 20 % post-peak, end to end."""
+
+import json
+
+import numpy as np
+import pytest
+
+from ldpm_implicit.cli import main
+from ldpm_implicit.io.curves import read_curve
+from ldpm_implicit.io.plots import is_png
+
+CASE = """seed = 3
+[specimen]
+width = 30.0
+height = 40.0
+[aggregates]
+d_min = 4.0
+d_max = 8.0
+fraction = 0.36
+[loading]
+kind = "tension"
+platens = "bonded"
+"""
+
+
+@pytest.fixture(scope="module")
+def tension_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    case = out / "t.toml"
+    case.write_text(CASE)
+    assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
+    return out / "o"
+
+
+def test_tension_curve_rises_peaks_and_falls(tension_run):
+    s = json.loads((tension_run / "summary.json").read_text())
+    assert "post-peak target" in s["stop_reason"]
+    c = read_curve(tension_run / "curve.csv")
+    stress = c["axial_stress"]
+    k = int(np.argmax(stress))
+    assert 0 < k < len(stress) - 1
+    assert stress[-1] <= 0.2 * stress[k]
+    # the tensile strength of Table 1's facets gives a macroscopic strength near sigma_t
+    assert 2.0 < s["peak_stress"] < 3.7
+    for key in ("peak_stress", "strain_at_peak", "E_apparent", "energy_to_20pct_post_peak",
+                "n_particles", "n_facets", "n_dofs", "steps", "iterations", "wall_time_s",
+                "stop_reason"):
+        assert key in s
+    assert is_png(tension_run / "curve.png")
+
+
+def test_tension_energy_columns_balance(tension_run):
+    c = read_curve(tension_run / "curve.csv")
+    # external work = stored + dissipated: dissipation never exceeds the work done, and by
+    # the end (crack open, specimen unloaded) most of the work is dissipated
+    assert np.all(c["dissipated_energy"] <= c["external_work"] * (1 + 1e-6) + 1e-12)
+    assert c["dissipated_energy"][-1] > 0.5 * c["external_work"][-1]
+
+
+@pytest.mark.parametrize("text,field", [
+    ("[loading]\nkind = \"shear\"\n", "[loading] kind"),
+    ("[loading]\nkind = \"tension\"\ndisplacement = -1.0\n", "[loading] displacement"),
+    ("[solver]\ncontrol = \"magic\"\n", "[solver] control"),
+    ("[solver]\nstop_post_peak = 1.5\n", "[solver] stop_post_peak"),
+])
+def test_bad_run_sections(tmp_path, capsys, text, field):
+    base = CASE.split("[loading]")[0]
+    extra = "" if "[loading]" in text else "[loading]\nkind = \"tension\"\n"
+    path = tmp_path / "bad.toml"
+    path.write_text(base + text + extra)
+    assert main(["run", str(path), "-o", str(tmp_path / "o"), "-q"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and field in err
