@@ -41,39 +41,44 @@ def main() -> None:
           "per package: factor + solve (s) |")
     print("|---|---|---|---|---|---|---|---|")
     for scale in (1, 4):
-        case = read_case(ROOT / "cases" / "paper_circles.toml")
-        case = dataclasses.replace(case, specimen=dataclasses.replace(
-            case.specimen, width=scale * 150.0, height=scale * 300.0))
-        meso, _ = generate_mesostructure(case)
-        lattice = tessellate(case, meso)
-        model = build_model(lattice, case.material.params, Loading("compression", "bonded"))
-        system = make_system(model)
-        q = 2e-4 * 300 * scale * model.load_direction
-        asm = system.assembler
-        t_iter = best(lambda: respond(system, q))
-        _, res = respond(system, q)
-        t_asm = best(lambda: (asm.internal_force(res.sigma_N, res.sigma_T),
-                              asm.tangent(res.tangent)))
-        per_package = {}
-        for package in ["petsc"] + factor_packages():
-            if package == "superlu_dist":
-                continue
-            solver = LinearSolver(asm.A, {"pc_factor_mat_solver_type": package},
-                                  prefix=f"bench_{package}_")
-            asm.set_rhs(np.ones(asm.n_free))
+        print(measure(scale))
 
-            def factor_and_solve(solver=solver):
-                asm.A.assemble()            # a new matrix state: forces refactorization
-                asm.A.shift(0.0)
-                solver.solve(asm.b, asm.x)
 
-            per_package[package] = best(factor_and_solve, 3)
-            solver.destroy()
-        t_fac = per_package.get("mumps", per_package["petsc"])
-        pk = ", ".join(f"{k} {v:.3f}" for k, v in per_package.items())
-        print(f"| circles {150 * scale} x {300 * scale} | {asm.n_free} | {model.kin.n_points} | "
-              f"{t_asm:.4f} | {t_iter:.4f} | {t_fac:.4f} | {t_asm / t_fac:.2f} | {pk} |")
-        system.destroy()
+def measure(scale: int) -> str:
+    """One table row for the circles specimen scaled by ``scale`` in both directions."""
+    case = read_case(ROOT / "cases" / "paper_circles.toml")
+    case = dataclasses.replace(case, specimen=dataclasses.replace(
+        case.specimen, width=scale * 150.0, height=scale * 300.0))
+    meso, _ = generate_mesostructure(case)
+    lattice = tessellate(case, meso)
+    model = build_model(lattice, case.material.params, Loading("compression", "bonded"))
+    system = make_system(model)
+    q = 2e-4 * 300 * scale * model.load_direction
+    asm = system.assembler
+    t_iter = best(lambda: respond(system, q))
+    _, res = respond(system, q)
+    t_asm = best(lambda: (asm.internal_force(res.sigma_N, res.sigma_T),
+                          asm.tangent(res.tangent)))
+    per_package = {}
+    for package in ["petsc"] + factor_packages():
+        if package == "superlu_dist":
+            continue
+        solver = LinearSolver(asm.A, {"pc_factor_mat_solver_type": package},
+                              prefix=f"bench_{package}_")
+        asm.set_rhs(np.ones(asm.n_free))
+
+        def factor_and_solve(solver=solver):
+            asm.A.assemble()
+            asm.A.shift(0.0)            # a new matrix state: forces refactorization
+            solver.solve(asm.b, asm.x)
+
+        per_package[package] = best(factor_and_solve, 3)
+        solver.destroy()
+    t_fac = per_package.get("mumps", per_package["petsc"])
+    pk = ", ".join(f"{k} {v:.3f}" for k, v in per_package.items())
+    system.destroy()
+    return (f"| circles {150 * scale} x {300 * scale} | {asm.n_free} | {model.kin.n_points} | "
+            f"{t_asm:.4f} | {t_iter:.4f} | {t_fac:.4f} | {t_asm / t_fac:.2f} | {pk} |")
 
 
 if __name__ == "__main__":
