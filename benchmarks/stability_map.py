@@ -117,8 +117,12 @@ def main():
             low = F[k:].min() / F[k]
             ok = "post-peak target" in reason
             jumps = sum(r.jump for r in res.records)
-            outcome = "converged" if ok and not jumps else ("jump" if jumps else
-                                                            f"failed: {reason}")
+            if "wrong branch" in reason:
+                outcome = "wrong branch (turned back onto elastic unloading)"
+            elif jumps:
+                outcome = "jump"
+            else:
+                outcome = "converged" if ok else f"failed: {reason}"
             print(f"| {scene} | {method} | {outcome} | {low:.2f} | {len(F)} | "
                   f"{res.iterations} | {res.loose_steps} | {jumps} | {dt:.1f} |")
             line, = ax.plot(d, F, label=method, lw=1)

@@ -167,6 +167,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     cuts, step = 0, 0
     max_secant = 0.0
     loose_steps = 0
+    unloading_steps = 0
     fallback = replace(settings.newton, newton="secant",
                        max_iterations=4 * settings.newton.max_iterations)
     stop = f"maximum number of steps ({settings.max_steps}) reached"
@@ -228,6 +229,19 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         records.append(rec)
         if on_step is not None:
             on_step(rec, q, system.state)
+        # wrong branch: the path turned back along elastic unloading (load and displacement
+        # fall, nothing dissipates) instead of following the softening branch
+        prev_rec = records[-2] if len(records) > 1 else None
+        unloading = (prev_rec is not None and passed_peak
+                     and rec.displacement < prev_rec.displacement
+                     and rec.force < prev_rec.force
+                     and rec.dissipated - prev_rec.dissipated
+                     <= 1e-3 * abs(rec.external_work - prev_rec.external_work))
+        unloading_steps = unloading_steps + 1 if unloading else 0
+        if unloading_steps >= 3:
+            failures.append((step, f"{ctrl}: wrong branch (elastic unloading)"))
+            stop = f"step {step}: {ctrl} turned back onto elastic unloading (wrong branch)"
+            break
         peak = max(peak, lam)
         passed_peak = passed_peak or lam < 0.98 * peak
         # ---- the next step's control and length
