@@ -263,3 +263,19 @@ def test_facet_state_is_per_rank_points(small_lattice):
     assert len(system.state.eps_N) == len(system.points) == model.kin.n_points
     assert isinstance(system.state, FacetState)
     system.destroy()
+
+
+def test_iterative_cg_gamg_matches_the_direct_solve(small_lattice):
+    """The options-database route: CG + GAMG with the rigid-body near null space."""
+    model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
+    direct = make_system(model)
+    q_direct = elastic_solution(direct, 0.02)["q"]
+    assert direct.solver.description.startswith("lu/")
+    direct.destroy()
+    iterative = make_system(model, {"ksp_type": "cg", "pc_type": "gamg", "ksp_rtol": "1e-12"})
+    q_iter = elastic_solution(iterative, 0.02)["q"]
+    assert iterative.solver.description == "cg+gamg"
+    assert iterative.solver.ksp.getIterationNumber() > 0
+    assert np.abs(q_iter - q_direct).max() <= 1e-7 * np.abs(q_direct).max()
+    assert len(iterative.assembler.A.getNearNullSpace().getVecs()) == 3   # rigid modes
+    iterative.destroy()
