@@ -8,19 +8,14 @@ them. Lengths are in mm, area fractions are plain numbers in (0, 1). Every inval
 from __future__ import annotations
 
 import math
-import sys
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from .errors import CaseError
 from .mechanics.loading import LOADINGS, PLATENS, Loading
 from .mechanics.params import FacetParams, parse_params
-from .tomltable import Table
+from .tomltable import Table, load_toml
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 # --------------------------------------------------------------------------- dataclasses
 @dataclass(frozen=True)
@@ -178,14 +173,7 @@ DEFAULTS = {
 def read_case(path: str | Path) -> Case:
     """Read and validate a case file; raises CaseError on any problem."""
     path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise CaseError(f"{path}: case file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{path}: not valid TOML ({exc})") from None
-    case = parse_case(data, default_name=path.stem)
+    case = parse_case(load_toml(path, "case file"), default_name=path.stem)
     return replace(case, source=path)
 
 

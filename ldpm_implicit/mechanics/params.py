@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields
 
 from ..errors import CaseError
-from ..tomltable import Table
+from ..tomltable import Table, load_toml
 
 
 @dataclass(frozen=True)
@@ -76,15 +76,7 @@ def parse_params(data: dict, path: str = "material") -> FacetParams:
 
 def read_params(path) -> FacetParams:
     """A parameter file: a [material] table, or the keys at top level."""
-    from ..config import tomllib
-
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise CaseError(f"{path}: parameter file not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{path}: not valid TOML ({exc})") from None
+    data = load_toml(path, "parameter file")
     if "material" in data:
         extra = sorted(set(data) - {"material"})
         if extra:
