@@ -150,6 +150,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     # first event, and each control's first step length from the unit elastic solution
     dq_unit = solve_free(system, f_hat[free])
     dq_unit /= float(f_hat[free] @ dq_unit)              # unit platen displacement
+    if gauge is not None and float(gauge[free] @ dq_unit) < 0:
+        gauge = -gauge          # the gauge is followed in the direction it first grows
     tau0 = settings.initial_strain_step * height
     first = {"displacement": tau0, "indirect": abs(float(gauge[free] @ dq_unit)) * tau0
              if gauge is not None else 0.0,
