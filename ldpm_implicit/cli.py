@@ -154,7 +154,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     base = {"case": case.name, "seed": case.seed,
             "tessellation": tessellation_summary(lattice, meso)}
     if case.material.law != "elastic":
-        summary = {**base, **run_nonlinear(case, lattice, out, progress=not args.quiet)}
+        summary = {**base, **run_nonlinear(case, meso, lattice, out, progress=not args.quiet)}
         _write_json(out / "summary.json", summary)
         print(f"{case.name}: peak {summary['peak_stress']:.2f} MPa at strain "
               f"{summary['strain_at_peak']:.2e}, {summary['steps']} steps, "
@@ -170,13 +170,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_nonlinear(case, lattice, out: Path, progress: bool = True) -> dict:
+def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict:
     """LDPM run along the load path: curve.csv, curve.png; converged steps are written even
     when the path following stops early (the stop reason says why)."""
     import dataclasses
 
     from .cases_lib import lateral_gauge
     from .io.curves import curve_rows, curve_summary, save_curve_png, write_curve
+    from .io.plots import save_cracks
+    from .io.results import facet_fields, write_displacements_vtu, write_facets_vtu, write_pvd
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import PathSettings, follow_path
     from .solvers.newton import NewtonSettings
@@ -199,12 +201,25 @@ def run_nonlinear(case, lattice, out: Path, progress: bool = True) -> dict:
         from tqdm import tqdm
 
         bar = tqdm(desc=case.name, unit="step", disable=None)
+    series = out / "series"
+    series.mkdir(parents=True, exist_ok=True)
+    entries: list[tuple[float, str]] = []
+    snap = {"peak": (0.0, None, None), "last": (None, None)}
 
     def on_step(rec, q, state):
         if bar is not None:
             bar.update()
             bar.set_postfix_str(f"P={rec.force:.4g} N/mm, stress={rec.force / lattice.width:.3g}"
                                 f" MPa, it={rec.iterations}, {rec.control}")
+        fields = facet_fields(model, lattice, state)
+        if rec.force >= snap["peak"][0]:
+            snap["peak"] = (rec.force, rec.step, fields["crack_opening"])
+        snap["last"] = (rec.step, fields["crack_opening"])
+        if rec.step % 5 == 1:       # a time series for ParaView (every 5th step)
+            name = f"step_{rec.step:05d}"
+            write_facets_vtu(series / f"{name}_facets.vtu", lattice, fields)
+            write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q)
+            entries.append((rec.displacement / lattice.height, f"series/{name}_facets.vtu"))
 
     try:
         res = follow_path(system, settings, lattice.height, lattice.width, gauge=lateral,
@@ -212,6 +227,12 @@ def run_nonlinear(case, lattice, out: Path, progress: bool = True) -> dict:
     finally:
         if bar is not None:
             bar.close()
+    write_pvd(out / "facets.pvd", entries)
+    write_pvd(out / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
+    if snap["last"][0] is not None:
+        save_cracks(out / "cracks.png", meso, lattice,
+                    [(f"peak (step {snap['peak'][1]})", snap["peak"][2]),
+                     (f"end (step {snap['last'][0]})", snap["last"][1])])
     rows = curve_rows(res.records, lattice.height, lattice.width)
     summary = {"law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
                "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,

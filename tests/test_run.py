@@ -71,3 +71,23 @@ def test_bad_run_sections(tmp_path, capsys, text, field):
     assert main(["run", str(path), "-o", str(tmp_path / "o"), "-q"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and field in err
+
+
+def test_time_series_and_crack_map(tension_run):
+    import meshio
+
+    assert is_png(tension_run / "cracks.png")
+    pvd = (tension_run / "facets.pvd").read_text()
+    files = [line.split('file="')[1].split('"')[0] for line in pvd.splitlines()
+             if "file=" in line]
+    assert len(files) >= 3
+    last = meshio.read(tension_run / files[-1])
+    for field in ("crack_opening", "damage", "sigma_N", "sigma_T"):
+        assert field in last.cell_data
+    cells = meshio.read(tension_run / files[-1].replace("_facets", "_cells"))
+    assert {"u", "v", "theta"} <= set(cells.cell_data)
+    # the tensile crack crosses the specimen: open facets from one side to the other
+    w = last.cell_data["crack_opening"][0]
+    pts = last.points[last.cells[0].data].mean(axis=1)
+    open_x = pts[w > 0.1 * w.max(), 0]
+    assert open_x.min() < 0.15 * 30.0 and open_x.max() > 0.85 * 30.0

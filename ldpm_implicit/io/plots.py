@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
+
 from ..geometry.placement import Mesostructure
 from ..geometry.superellipse import boundary
 
@@ -102,4 +104,35 @@ def save_tessellation(path: str | Path, meso: Mesostructure, lattices, titles) -
                      window=(-1, -1, side, side))
     fig.tight_layout()
     fig.savefig(path, dpi=220)
+    plt.close(fig)
+
+
+def save_cracks(path: str | Path, meso: Mesostructure, lattice, snapshots) -> None:
+    """Facets coloured by crack opening (mm) at each (title, opening per point) snapshot: the
+    look of the paper's Fig. 9. Openings below 1 % of the largest are not drawn."""
+    from matplotlib.collections import LineCollection, PolyCollection
+
+    plt = _pyplot()
+    n = len(snapshots)
+    aspect = meso.height / meso.width
+    fig, axes = plt.subplots(1, n, figsize=(3.4 * n, 3.4 * aspect * 0.95 + 0.6), squeeze=False)
+    vmax = max(float(np.max(w)) for _, w in snapshots) or 1.0
+    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
+    segs = np.stack([xy - 0.5 * half[:, None] * t, xy + 0.5 * half[:, None] * t], axis=1)
+    pts = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
+    for ax, (title, w) in zip(axes[0], snapshots):
+        ax.add_collection(PolyCollection(pts, facecolors="0.85", edgecolors="none"))
+        show = w > 0.01 * vmax
+        lc = LineCollection(segs[show], array=w[show], cmap="inferno_r", linewidths=1.2)
+        lc.set_clim(0, vmax)
+        ax.add_collection(lc)
+        ax.add_patch(_rect(meso.width, meso.height))
+        ax.set_xlim(0, meso.width)
+        ax.set_ylim(0, meso.height)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        ax.set_title(title, fontsize=9)
+    fig.colorbar(lc, ax=axes[0].tolist(), shrink=0.7, label="crack opening (mm)")
+    fig.savefig(path, dpi=180)
     plt.close(fig)

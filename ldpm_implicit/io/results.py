@@ -20,3 +20,38 @@ def write_displacements_vtu(path: str | Path, lattice, q: np.ndarray) -> None:
             "displacement": [np.column_stack([u[s], v[s], 0 * u[s]]) for s in ids],
             "cell_id": [s.astype(float) for s in ids]}
     meshio.Mesh(points, cells, cell_data=data).write(str(path))
+
+
+def facet_fields(model, lattice, state) -> dict[str, np.ndarray]:
+    """Per computational point: crack opening w = l_ij <eps_N - sigma_N / E0> (mm, in tension:
+    the inelastic opening), tensile damage (0..1), sigma_N, sigma_T (MPa)."""
+    from ..mechanics.facet_law import tensile_damage
+
+    p = model.params
+    lij = lattice.lij[lattice.point_facet]
+    opening = np.where(state.eps_N > 0, lij * np.maximum(state.eps_N - state.sigma_N / p.E0, 0),
+                       0.0)
+    return {"crack_opening": opening, "damage": tensile_damage(p, model.const, state),
+            "sigma_N": state.sigma_N, "sigma_T": state.sigma_T}
+
+
+def write_facets_vtu(path: str | Path, lattice, fields: dict[str, np.ndarray]) -> None:
+    """The half-facet of each computational point as a line cell, with the point fields."""
+    import meshio
+
+    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
+    a = xy - 0.5 * half[:, None] * t
+    b = xy + 0.5 * half[:, None] * t
+    pts = np.column_stack([np.stack([a, b], 1).reshape(-1, 2), np.zeros(2 * len(xy))])
+    lines = np.arange(len(pts)).reshape(-1, 2)
+    meshio.Mesh(pts, [("line", lines)],
+                cell_data={k: [np.asarray(v, dtype=float)] for k, v in fields.items()}
+                ).write(str(path))
+
+
+def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
+    """A ParaView collection of (time, file) entries."""
+    rows = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>'
+                     for t, f in entries)
+    Path(path).write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+                          f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
