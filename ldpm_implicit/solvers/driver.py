@@ -238,7 +238,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                      and rec.displacement < prev_rec.displacement
                      and rec.force < prev_rec.force
                      and rec.dissipated - prev_rec.dissipated
-                     <= 1e-3 * abs(rec.external_work - prev_rec.external_work))
+                     <= 1e-7 * abs(rec.external_work))
         unloading_steps = unloading_steps + 1 if unloading else 0
         if unloading_steps >= 3:
             failures.append((step, f"{ctrl}: wrong branch (elastic unloading)"))
