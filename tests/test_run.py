@@ -47,6 +47,9 @@ def test_tension_curve_rises_peaks_and_falls(tension_run):
                 "stop_reason"):
         assert key in s
     assert is_png(tension_run / "curve.png")
+    # the elastic first step: near the lattice's apparent modulus (docs/theory.md)
+    assert 18000 < s["E_apparent"] < 26000
+    assert c["axial_strain"][0] == 0 and c["axial_stress"][0] == 0      # starts unloaded
 
 
 def test_tension_energy_columns_balance(tension_run):

@@ -15,8 +15,10 @@ CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = plat
 
 
 def curve_rows(records, height: float, width: float) -> list[tuple]:
-    return [(r.step, r.displacement / height, r.force / width, r.gauge / width,
-             r.dissipated, r.external_work, r.iterations, r.control) for r in records]
+    """One row per converged step, after a row for the unloaded start (step 0)."""
+    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start")] if records else []
+    return start + [(r.step, r.displacement / height, r.force / width, r.gauge / width,
+                     r.dissipated, r.external_work, r.iterations, r.control) for r in records]
 
 
 def write_curve(path: str | Path, rows) -> None:
@@ -49,7 +51,9 @@ def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
     after = np.flatnonzero((np.arange(len(stress)) > k) & (stress <= stop_fraction * stress[k]))
     end = int(after[0]) if after.size else len(stress) - 1
     return {"peak_stress": float(stress[k]), "strain_at_peak": float(strain[k]),
-            "E_apparent": float(stress[0] / strain[0]) if strain[0] else float("nan"),
+            # the first step is elastic (it ends at the first facet's strength)
+            "E_apparent": float(stress[1] / strain[1]) if len(strain) > 1 and strain[1]
+            else float("nan"),
             "energy_to_20pct_post_peak": float(work[end]),
             "reached_20pct_post_peak": bool(after.size)}
 
