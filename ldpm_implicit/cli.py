@@ -8,6 +8,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 from .errors import CaseError
 from .solvers.linear import SolverError
 
@@ -177,7 +179,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
 
     from .cases_lib import lateral_gauge
     from .io.curves import curve_rows, curve_summary, save_curve_png, write_curve
-    from .io.plots import save_cracks
+    from .io.plots import crack_segments, save_cracks
     from .io.results import facet_fields, write_displacements_vtu, write_facets_vtu, write_pvd
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import PathSettings, follow_path
@@ -230,9 +232,12 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
     write_pvd(out / "facets.pvd", entries)
     write_pvd(out / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
     if snap["last"][0] is not None:
-        save_cracks(out / "cracks.png", meso, lattice,
-                    [(f"peak (step {snap['peak'][1]})", snap["peak"][2]),
-                     (f"end (step {snap['last'][0]})", snap["last"][1])])
+        segs = crack_segments(lattice)
+        save_cracks(out / "cracks.png",
+                    [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
+                     (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
+        np.savez_compressed(out / "cracks.npz", segments=segs, peak=snap["peak"][2],
+                            end=snap["last"][1])
     rows = curve_rows(res.records, lattice.height, lattice.width)
     summary = {"law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
                "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,

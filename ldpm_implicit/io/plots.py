@@ -107,20 +107,28 @@ def save_tessellation(path: str | Path, meso: Mesostructure, lattices, titles) -
     plt.close(fig)
 
 
-def save_cracks(path: str | Path, meso: Mesostructure, lattice, snapshots) -> None:
-    """Facets coloured by crack opening (mm) at each (title, opening per point) snapshot: the
-    look of the paper's Fig. 9. Openings below 1 % of the largest are not drawn."""
+def crack_segments(lattice) -> np.ndarray:
+    """The half-facet of each computational point as a segment (P, 2, 2)."""
+    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
+    return np.stack([xy - 0.5 * half[:, None] * t, xy + 0.5 * half[:, None] * t], axis=1)
+
+
+def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
+    """Facets coloured by crack opening (mm), one panel per (mesostructure, segments, opening
+    per point, title): the look of the paper's Fig. 9. Openings below 1 % of the largest are
+    not drawn."""
     from matplotlib.collections import LineCollection, PolyCollection
 
     plt = _pyplot()
-    n = len(snapshots)
-    aspect = meso.height / meso.width
-    fig, axes = plt.subplots(1, n, figsize=(3.4 * n, 3.4 * aspect * 0.95 + 0.6), squeeze=False)
-    vmax = max(float(np.max(w)) for _, w in snapshots) or 1.0
-    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
-    segs = np.stack([xy - 0.5 * half[:, None] * t, xy + 0.5 * half[:, None] * t], axis=1)
-    pts = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
-    for ax, (title, w) in zip(axes[0], snapshots):
+    n = len(panels)
+    meso0 = panels[0][0]
+    aspect = meso0.height / meso0.width
+    fig, axes = plt.subplots(1, n, figsize=(3.0 * n + 1.0, 3.0 * aspect * 0.95 + 0.6),
+                             squeeze=False)
+    vmax = vmax or max(float(np.max(w)) for _, _, w, _ in panels) or 1.0
+    lc = None
+    for ax, (meso, segs, w, title) in zip(axes[0], panels):
+        pts = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
         ax.add_collection(PolyCollection(pts, facecolors="0.85", edgecolors="none"))
         show = w > 0.01 * vmax
         lc = LineCollection(segs[show], array=w[show], cmap="inferno_r", linewidths=1.2)
