@@ -7,14 +7,21 @@ export MPLBACKEND := Agg
 OUT ?= out
 PAPER_CASES := $(addprefix cases/paper_,$(addsuffix .toml,circles ellipses_2 ellipses_3 squares rectangles_2 rectangles_3))
 
-.PHONY: run test lint setup clean
+.PHONY: run test lint setup clean mesostructures study
 
 $(STAMP): pyproject.toml constraints.txt scripts/setup.sh
 	./scripts/setup.sh
 
 setup: $(STAMP)
 
+# the paper's study, quick preset (one specimen per family); the full 6 x 5: `make study`
 run: $(STAMP)
+	$(VENV)/bin/ldpm study cases/paper_compression_quick.toml -o $(OUT)/study_quick
+
+study: $(STAMP)
+	$(VENV)/bin/ldpm study cases/paper_compression.toml -o $(OUT)/study
+
+mesostructures: $(STAMP)
 	$(VENV)/bin/ldpm generate $(PAPER_CASES) -o $(OUT)/mesostructures
 
 test: $(STAMP)

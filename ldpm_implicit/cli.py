@@ -197,6 +197,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             initial_strain_step=sc.initial_strain_step, max_steps=sc.max_steps,
                             stop_post_peak=sc.stop_post_peak,
                             max_axial_strain=sc.max_axial_strain,
+                            max_wall_time=sc.max_wall_time,
                             newton=NewtonSettings(newton=sc.newton))
     bar = None
     if progress:
@@ -287,6 +288,15 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_study(args: argparse.Namespace) -> int:
+    from .study import run_study
+
+    res = run_study(args.study, args.output)
+    print(f"study: {res['ran']} specimens run, {res['skipped']} already done, "
+          f"{len(res['failed'])} failed -> {args.output}")
+    return 0 if not res["failed"] else 3
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ldpm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -309,6 +319,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help='PETSc options, e.g. "-ldpm_ksp_type cg -ldpm_pc_type gamg"')
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     r.set_defaults(func=cmd_run)
+    st = sub.add_parser("study", help="families x seeds in parallel processes (resumable)")
+    st.add_argument("study", help="study file (TOML)")
+    st.add_argument("-o", "--output", required=True, help="output directory")
+    st.set_defaults(func=cmd_study)
     f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
     f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")
     f.add_argument("--path", required=True, help="CSV with header eps_N,eps_T,eps_V")

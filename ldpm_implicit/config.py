@@ -116,7 +116,7 @@ class LoadingCase:
 class SolverConfig:
     """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg"); the path
     following of nonlinear runs (docs/solvers.md): control, arc_length, newton,
-    initial_strain_step, max_steps, stop_post_peak, max_axial_strain."""
+    initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_wall_time (s)."""
 
     petsc_options: dict = field(default_factory=dict)
     control: str = "dissipation"
@@ -126,6 +126,7 @@ class SolverConfig:
     max_steps: int = 3000
     stop_post_peak: float = 0.2
     max_axial_strain: float = 0.02
+    max_wall_time: float = float("inf")
 
 
 @dataclass(frozen=True)
@@ -227,7 +228,8 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.number("initial_strain_step", d.initial_strain_step, lo=0.0, hi=1e-2, lo_open=True),
         t.integer("max_steps", d.max_steps, lo=1, hi=10**6),
         t.number("stop_post_peak", d.stop_post_peak, lo=0.0, hi=1.0, hi_open=True),
-        t.number("max_axial_strain", d.max_axial_strain, lo=0.0, hi=1.0, lo_open=True))
+        t.number("max_axial_strain", d.max_axial_strain, lo=0.0, hi=1.0, lo_open=True),
+        t.number("max_wall_time", None, lo=0.0, lo_open=True, unit="s") or d.max_wall_time)
     t.finish()
     return cfg
 

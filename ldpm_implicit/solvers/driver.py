@@ -64,6 +64,7 @@ class PathSettings:
     max_steps: int = 3000
     stop_post_peak: float = 0.2            # stop below this fraction of the peak (0: never)
     max_axial_strain: float = 0.02
+    max_wall_time: float = float("inf")    # s: stop (keeping every step) after this long
     jump_fraction: float = 0.25            # a drop of the load > this x peak in one step
     blind_ratio: float = 1e-3              # dissipation constraint blind below this
     max_new_cracks: float = 0.005          # fraction of points (>= 2) newly softening a step
@@ -269,6 +270,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             break
         if abs(rec.displacement) / height >= settings.max_axial_strain:
             stop = f"maximum axial strain {settings.max_axial_strain} reached"
+            break
+        if time.perf_counter() - t_start > settings.max_wall_time:
+            stop = f"wall-time limit {settings.max_wall_time:g} s reached"
             break
     return PathResult(records, stop, failures, iterations, factorizations,
                       time.perf_counter() - t_start, q, loose_steps)

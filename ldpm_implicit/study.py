@@ -1,0 +1,203 @@
+"""A study: several aggregate families x seeds, run in parallel processes, resumable.
+
+The study file names the families (each a case file ``<cases>/<prefix><family>.toml``), the
+seeds, and the sections that override every family's case (``[overrides]``, e.g. loading and
+solver). Each specimen runs in DIR/<family>/seed_<k>/ exactly as ``ldpm run`` would; a specimen
+whose summary.json exists is not run again. Then DIR gets study.csv, mean_curves.png,
+mesostructures.png and failure_patterns.png.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import CaseError
+from .tomltable import Table, load_toml
+
+
+@dataclass(frozen=True)
+class Study:
+    name: str
+    families: tuple[str, ...]
+    seeds: tuple[int, ...]
+    case_dir: Path
+    prefix: str
+    overrides: dict
+    processes: int
+
+
+def read_study(path: str | Path) -> Study:
+    path = Path(path)
+    t = Table(load_toml(path, "study file"), "")
+    name = t.get("name", str, path.stem)
+    families = t.get("families", list)
+    seeds = t.get("seeds", list)
+    if not families or not all(isinstance(f, str) for f in families):
+        raise CaseError("families: must be a non-empty array of family names")
+    if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
+                            for s in seeds):
+        raise CaseError("seeds: must be a non-empty array of integers >= 0")
+    case_dir = path.parent / t.get("case_dir", str, ".")
+    prefix = t.get("prefix", str, "")
+    for fam in families:
+        if not (case_dir / f"{prefix}{fam}.toml").exists():
+            known = sorted(p.stem[len(prefix):] for p in case_dir.glob(f"{prefix}*.toml"))
+            raise CaseError(f"families: unknown family {fam!r} (no {prefix}{fam}.toml in "
+                            f"{case_dir}; known: {', '.join(known)})")
+    overrides = t.get("overrides", dict, {})
+    processes = t.integer("processes", 0, lo=0, hi=256)
+    t.finish()
+    if "loading" not in overrides:
+        raise CaseError("[overrides.loading]: required section missing (kind)")
+    return Study(name, tuple(families), tuple(seeds), case_dir, prefix, overrides,
+                 processes or os.cpu_count() or 1)
+
+
+def _toml_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return repr(v)
+
+
+def dump_toml(data: dict, prefix: str = "") -> str:
+    """A small TOML writer for nested tables of scalars and arrays (case files)."""
+    lines = [f"{k} = {_toml_value(v)}" for k, v in data.items() if not isinstance(v, dict)]
+    for k, v in data.items():
+        if isinstance(v, dict):
+            name = f"{prefix}.{k}" if prefix else k
+            body = dump_toml(v, name)
+            lines.append(f"\n[{name}]\n{body}" if body.strip() else f"\n[{name}]")
+    return "\n".join(lines)
+
+
+def _merge(base: dict, over: dict) -> dict:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out.get(k, {}), v) if isinstance(v, dict) else v
+    return out
+
+
+def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
+    """Write each specimen's case file; returns (family, seed, directory)."""
+    jobs = []
+    for fam in study.families:
+        base = load_toml(study.case_dir / f"{study.prefix}{fam}.toml")
+        for seed in study.seeds:
+            d = out / fam / f"seed_{seed}"
+            d.mkdir(parents=True, exist_ok=True)
+            data = _merge(base, study.overrides)
+            data["seed"] = seed
+            data["name"] = f"{fam}_seed{seed}"
+            (d / "case.toml").write_text(dump_toml(data) + "\n")
+            jobs.append((fam, seed, d))
+    return jobs
+
+
+def _run_one(job) -> tuple[str, int, str]:
+    fam, seed, d = job
+    from .cli import main
+
+    code = main(["run", str(d / "case.toml"), "-o", str(d), "-q"])
+    return fam, seed, "ok" if code == 0 else f"exit code {code}"
+
+
+def run_study(path: str | Path, out: str | Path) -> dict:
+    """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}."""
+    study = read_study(path)
+    out = Path(out)
+    jobs = specimen_cases(study, out)
+    todo = [j for j in jobs if not _done(j[2])]
+    failed = []
+    if todo:
+        ctx = multiprocessing.get_context("spawn")      # PETSc must start in each process
+        with ctx.Pool(min(study.processes, len(todo))) as pool:
+            for fam, seed, status in pool.imap_unordered(_run_one, todo):
+                print(f"{fam} seed {seed}: {status}", flush=True)
+                if status != "ok":
+                    failed.append(f"{fam} seed {seed}: {status}")
+    write_study_outputs(study, out, jobs)
+    return {"ran": len(todo), "skipped": len(jobs) - len(todo), "failed": failed}
+
+
+def _done(d: Path) -> bool:
+    s = d / "summary.json"
+    return s.exists() and "stop_reason" in json.loads(s.read_text())
+
+
+def write_study_outputs(study: Study, out: Path, jobs) -> None:
+    from .io.curves import read_curve
+    from .io.particles import read_particles
+    from .io.plots import _pyplot, draw_mesostructure, save_cracks
+
+    rows, curves = [], {}
+    for fam, seed, d in jobs:
+        if not _done(d):
+            continue
+        s = json.loads((d / "summary.json").read_text())
+        curves.setdefault(fam, []).append(read_curve(d / "curve.csv"))
+        rows.append((fam, seed, s))
+    with open(out / "study.csv", "w") as fh:
+        fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
+                 "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean\n")
+        for fam in study.families:
+            ss = [s for f, _, s in rows if f == fam]
+            if not ss:
+                continue
+
+            def col(k, ss=ss):
+                return np.array([x.get(k, np.nan) for x in ss], dtype=float)
+
+            fh.write(f"{fam},{len(ss)},{np.mean(col('peak_stress')):.4g},"
+                     f"{np.std(col('peak_stress'), ddof=1) if len(ss) > 1 else 0:.3g},"
+                     f"{np.mean(col('strain_at_peak')):.4g},"
+                     f"{np.mean(col('energy_to_20pct_post_peak')):.4g},"
+                     f"{int(sum(bool(x.get('reached_20pct_post_peak')) for x in ss))},"
+                     f"{np.mean(col('E_apparent')):.5g}\n")
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for fam, cs in curves.items():
+        top = min(c["axial_strain"].max() for c in cs)
+        grid = np.linspace(0, top, 200)
+        ys = np.array([np.interp(grid, c["axial_strain"], c["axial_stress"]) for c in cs])
+        line, = ax.plot(1e3 * grid, ys.mean(0), label=f"{fam} ({len(cs)})")
+        ax.fill_between(1e3 * grid, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("axial strain (‰)")
+    ax.set_ylabel("axial stress (MPa)")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out / "mean_curves.png", dpi=150)
+    plt.close(fig)
+    firsts = [(fam, d) for fam in study.families for f, _, d in jobs
+              if f == fam and _done(d)][::1]
+    seen, panels, mesos = set(), [], []
+    for fam, d in firsts:
+        if fam in seen:
+            continue
+        seen.add(fam)
+        case = load_toml(d / "case.toml")
+        meso = read_particles(d / "particles.csv", case["specimen"]["width"],
+                              case["specimen"]["height"])
+        mesos.append((fam, meso))
+        if (d / "cracks.npz").exists():
+            z = np.load(d / "cracks.npz")
+            panels.append((meso, z["segments"], z["end"], fam))
+    if mesos:
+        fig, axes = plt.subplots(1, len(mesos), figsize=(2.0 * len(mesos), 4.5), squeeze=False)
+        for ax, (fam, meso) in zip(axes[0], mesos):
+            draw_mesostructure(ax, meso, fam)
+        fig.tight_layout()
+        fig.savefig(out / "mesostructures.png", dpi=180)
+        plt.close(fig)
+    if panels:
+        save_cracks(out / "failure_patterns.png", panels)

@@ -1,0 +1,65 @@
+"""ldpm study: families x seeds in parallel processes, resumable, with its outputs."""
+
+import json
+
+import pytest
+
+from ldpm_implicit.cli import main
+from ldpm_implicit.io.plots import is_png
+
+FAMILY = """seed = 1
+[specimen]
+width = 30.0
+height = 40.0
+[aggregates]
+d_min = 4.0
+d_max = 8.0
+fraction = 0.36
+"""
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("study")
+    (d / "fam_a.toml").write_text(FAMILY)
+    (d / "fam_b.toml").write_text(FAMILY + "[aggregates.elongation]\nmean = 2.0\n")
+    (d / "s.toml").write_text('families = ["a", "b"]\nseeds = [1]\nprefix = "fam_"\n'
+                              'processes = 2\n[overrides.loading]\nkind = "tension"\n'
+                              'platens = "bonded"\n')
+    assert main(["study", str(d / "s.toml"), "-o", str(d / "out")]) == 0
+    return d
+
+
+def test_study_outputs(study):
+    out = study / "out"
+    lines = (out / "study.csv").read_text().splitlines()
+    assert lines[0].startswith("family,specimens,peak_stress_mean")
+    assert [ln.split(",")[0] for ln in lines[1:]] == ["a", "b"]
+    for name in ("mean_curves.png", "mesostructures.png", "failure_patterns.png"):
+        assert is_png(out / name)
+    s = json.loads((out / "b" / "seed_1" / "summary.json").read_text())
+    assert "post-peak target" in s["stop_reason"]
+
+
+def test_study_resumes_without_solving(study, capsys):
+    out = study / "out"
+    before = (out / "a" / "seed_1" / "summary.json").stat().st_mtime_ns
+    assert main(["study", str(study / "s.toml"), "-o", str(out)]) == 0
+    assert "0 specimens run, 2 already done" in capsys.readouterr().out
+    assert (out / "a" / "seed_1" / "summary.json").stat().st_mtime_ns == before
+
+
+def test_unknown_family_is_a_clear_error(study, capsys):
+    bad = study / "bad.toml"
+    bad.write_text('families = ["a", "zebra"]\nseeds = [1]\nprefix = "fam_"\n'
+                   '[overrides.loading]\nkind = "tension"\n')
+    assert main(["study", str(bad), "-o", str(study / "o2")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "zebra" in err and "families" in err
+
+
+def test_missing_loading_section(study, capsys):
+    bad = study / "bad2.toml"
+    bad.write_text('families = ["a"]\nseeds = [1]\nprefix = "fam_"\n')
+    assert main(["study", str(bad), "-o", str(study / "o3")]) == 2
+    assert "[overrides.loading]" in capsys.readouterr().err
