@@ -67,10 +67,24 @@ def test_energy_balance_every_step(control):
     for r in result.records:
         balance = r.elastic_energy + r.dissipated
         assert abs(r.external_work - balance) <= 0.01 * abs(r.external_work) + 1e-12
-    last = result.records[-1]
-    # the weak facet's fracture energy: G_t' x width, G_t' = l_t sigma_t'^2 / (2 E0)
-    g = P.l_t * (0.95 * P.sigma_t) ** 2 / (2 * P.E0) * chain.b
-    assert 0.7 * g < last.dissipated_tension < g
+    # closed form along the softening branch, stress sigma everywhere (series):
+    # stored = sigma^2 b (n + 1) s / (2 E0) (every facet unloads with slope E0), and the weak
+    # facet has dissipated b s [s_w^2/(2 E0) + (s_w/H)(s_w - sigma) - sigma^2/(2 E0)]
+    model = chain.model(P)
+    s_w, H = model.const.sigma_t[2 * chain.weak], model.const.H_t[2 * chain.weak]
+    F = np.array([r.force for r in result.records])
+    k = int(np.argmax(F))
+    g_total = chain.b * chain.s * (s_w**2 / (2 * P.E0) + s_w**2 / H)
+    for r in result.records[k + 1:]:
+        sig = r.force / chain.b
+        stored = sig**2 * chain.b * (chain.n + 1) * chain.s / (2 * P.E0)
+        dissipated = chain.b * chain.s * (s_w**2 / (2 * P.E0) + s_w / H * (s_w - sig)
+                                          - sig**2 / (2 * P.E0))
+        # 2 %: the work is integrated by the trapezoidal rule per step, and the dissipation
+        # controls take long steps on the exponential tail (1.5 % measured at the last one)
+        assert abs(r.elastic_energy - stored) <= 0.02 * g_total
+        assert abs(r.dissipated_tension - dissipated) <= 0.02 * g_total
+        assert abs(r.dissipated_compression) <= 1e-9 * g_total
 
 
 def test_rerunning_a_failed_step_gives_the_same_result():
