@@ -141,6 +141,17 @@ class Assembler:
         self._x_to_all.scatter(self.x, self._x_all, addv=PETSc.InsertMode.INSERT_VALUES)
         return self._x_all.getArray().copy()
 
+    def sum_over_ranks(self, value: float, op: str = "sum") -> float:
+        """A per-rank number summed (op="min": minimised) over the ranks."""
+        if self.size == 1:
+            return float(value)
+        PETSc = _petsc()
+        v = PETSc.Vec().createMPI((1, self.size), comm=self.comm)
+        v.setArray([float(value)])
+        out = v.sum() if op == "sum" else v.min()[1]
+        v.destroy()
+        return float(out)
+
     def destroy(self) -> None:
         for obj in (self.A, self.f_global, self._f_all, self.x, self.b, self._x_all,
                     self._to_all, self._x_to_all):

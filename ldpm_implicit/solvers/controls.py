@@ -90,9 +90,7 @@ class ExactDissipation:
                             - (sN**2 - old.sigma_N**2) / (2 * E_N)
                             - (sT**2 - old.sigma_T**2) / (2 * E_T)))
         asm = sys_.assembler
-        from .driver import _sum
-
-        self.value_now = _sum(asm, value)
+        self.value_now = asm.sum_over_ranks(value)
         D = res.tangent
         if D is None:               # modified Newton: keep the last gradient
             return

@@ -195,8 +195,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         iterations += result.iterations
         factorizations += 0 if settings.newton.newton == "modified" else result.iterations
         damage = tensile_damage(p, const, result.state) if result.converged else None
-        new_cracks = _sum(asm, np.sum((damage > 0) & (damage_old == 0))) if result.converged \
-            else 0.0
+        new_cracks = (asm.sum_over_ranks(np.sum((damage > 0) & (damage_old == 0)))
+                      if result.converged else 0.0)
         too_many = new_cracks > crack_limit and tau[ctrl] > 4 * settings.min_step * first[ctrl]
         if not result.converged or too_many:
             reason = result.reason if not result.converged else \
@@ -226,8 +226,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         rec = StepRecord(step, lam, float(f_hat @ q),
                          float(report @ q) if report is not None else 0.0,
                          energy.external, energy.internal,
-                         _sum(asm, _elastic_energy(system, system.state).sum()),
-                         _sum(asm, energy.tension.sum()), _sum(asm, energy.compression.sum()),
+                         asm.sum_over_ranks(_elastic_energy(system, system.state).sum()),
+                         asm.sum_over_ranks(energy.tension.sum()),
+                         asm.sum_over_ranks(energy.compression.sum()),
                          result.iterations, ctrl, tau[ctrl], jump)
         records.append(rec)
         if on_step is not None:
@@ -321,7 +322,7 @@ def _first_event(system: System, dq_unit, free, n_dofs) -> float:
     ratio = np.where(eN > 0, np.sqrt(el.sigma_N**2 + el.sigma_T**2 / p.alpha) / s0,
                      np.maximum(np.abs(el.sigma_N) / p.sigma_c0, np.abs(el.sigma_T) / p.sigma_s))
     r = float(np.max(ratio[inner], initial=0.0))
-    r = -_sum(system.assembler, -r, op="min") if system.assembler.size > 1 else r
+    r = -system.assembler.sum_over_ranks(-r, op="min")
     return (1.0 + 1e-9) / r if r > 0 else np.inf
 
 
@@ -344,16 +345,3 @@ def _elastic_energy(system: System, state) -> np.ndarray:
     w = system.model.kin.weight[system.points]
     EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
     return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))
-
-
-def _sum(asm, value, op: str = "sum") -> float:
-    """A per-rank number summed (or maximised, op="min" of negatives) over the ranks."""
-    if asm.size == 1:
-        return float(value)
-    from petsc4py import PETSc
-
-    v = PETSc.Vec().createMPI((1, asm.size), comm=asm.comm)
-    v.setArray([float(value)])
-    out = v.sum() if op == "sum" else v.min()[1]
-    v.destroy()
-    return float(out)
