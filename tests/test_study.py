@@ -63,3 +63,16 @@ def test_missing_loading_section(study, capsys):
     bad.write_text('families = ["a"]\nseeds = [1]\nprefix = "fam_"\n')
     assert main(["study", str(bad), "-o", str(study / "o3")]) == 2
     assert "[overrides.loading]" in capsys.readouterr().err
+
+
+def test_paper_study_files_parse():
+    from conftest import CASES, PAPER_FAMILIES
+
+    from ldpm_implicit.study import read_study
+
+    full = read_study(CASES / "paper_compression.toml")
+    quick = read_study(CASES / "paper_compression_quick.toml")
+    assert full.families == quick.families == PAPER_FAMILIES
+    assert full.seeds == (1, 2, 3, 4, 5) and quick.seeds == (1,)
+    assert full.overrides["loading"]["kind"] == "compression"
+    assert quick.overrides["solver"]["max_wall_time"] > 0
