@@ -179,8 +179,8 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
 
     from .cases_lib import lateral_gauge
     from .io.curves import curve_rows, curve_summary, save_curve_png, write_curve
-    from .io.plots import crack_segments, save_cracks
-    from .io.results import facet_fields, write_displacements_vtu, write_facets_vtu, write_pvd
+    from .io.plots import save_cracks
+    from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu, write_pvd
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import PathSettings, follow_path
     from .solvers.newton import NewtonSettings
@@ -220,7 +220,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
         snap["last"] = (rec.step, fields["crack_opening"])
         if rec.step % 5 == 1:       # a time series for ParaView (every 5th step)
             name = f"step_{rec.step:05d}"
-            write_facets_vtu(series / f"{name}_facets.vtu", lattice, fields)
+            write_facet_fields_vtu(series / f"{name}_facets.vtu", lattice, fields)
             write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q)
             entries.append((rec.displacement / lattice.height, f"series/{name}_facets.vtu"))
 
@@ -233,7 +233,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
     write_pvd(out / "facets.pvd", entries)
     write_pvd(out / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
     if snap["last"][0] is not None:
-        segs = crack_segments(lattice)
+        segs = lattice.half_segments()
         save_cracks(out / "cracks.png",
                     [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
                      (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])

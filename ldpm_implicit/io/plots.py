@@ -107,12 +107,6 @@ def save_tessellation(path: str | Path, meso: Mesostructure, lattices, titles) -
     plt.close(fig)
 
 
-def crack_segments(lattice) -> np.ndarray:
-    """The half-facet of each computational point as a segment (P, 2, 2)."""
-    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
-    return np.stack([xy - 0.5 * half[:, None] * t, xy + 0.5 * half[:, None] * t], axis=1)
-
-
 def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
     """Facets coloured by crack opening (mm), one panel per (mesostructure, segments, opening
     per point, title): the look of the paper's Fig. 9. Openings below 1 % of the largest are

@@ -35,14 +35,12 @@ def facet_fields(model, lattice, state) -> dict[str, np.ndarray]:
             "sigma_N": state.sigma_N, "sigma_T": state.sigma_T}
 
 
-def write_facets_vtu(path: str | Path, lattice, fields: dict[str, np.ndarray]) -> None:
+def write_facet_fields_vtu(path: str | Path, lattice, fields: dict[str, np.ndarray]) -> None:
     """The half-facet of each computational point as a line cell, with the point fields."""
     import meshio
 
-    xy, t, half = lattice.point_xy, lattice.point_tangent, lattice.point_length
-    a = xy - 0.5 * half[:, None] * t
-    b = xy + 0.5 * half[:, None] * t
-    pts = np.column_stack([np.stack([a, b], 1).reshape(-1, 2), np.zeros(2 * len(xy))])
+    segs = lattice.half_segments()
+    pts = np.column_stack([segs.reshape(-1, 2), np.zeros(2 * len(segs))])
     lines = np.arange(len(pts)).reshape(-1, 2)
     meshio.Mesh(pts, [("line", lines)],
                 cell_data={k: [np.asarray(v, dtype=float)] for k, v in fields.items()}

@@ -92,16 +92,11 @@ class Lattice:
         c[j == TOP, 1] = self.height
         return c
 
+    def half_segments(self) -> np.ndarray:
+        """(P, 2, 2): the straight half-facet each computational point stands for."""
+        a = 0.5 * self.point_length[:, None] * self.point_tangent
+        return np.stack([self.point_xy - a, self.point_xy + a], axis=1)
+
     def facet_length(self) -> np.ndarray:
         """Length of each facet: the sum of its two computational points' half-lengths."""
         return self.point_length.reshape(-1, 2).sum(axis=1)
-
-
-def points_on_segments(ends: np.ndarray, normals: np.ndarray):
-    """Two computational points per straight segment, at the centres of its halves."""
-    p0, p1 = ends[:, 0], ends[:, 1]
-    xy = np.empty((2 * len(ends), 2))
-    xy[0::2] = p0 + 0.25 * (p1 - p0)
-    xy[1::2] = p0 + 0.75 * (p1 - p0)
-    length = np.repeat(0.5 * np.hypot(*(p1 - p0).T), 2)
-    return xy, np.repeat(normals, 2, axis=0), length
