@@ -27,11 +27,14 @@ from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
 from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
 from ldpm_implicit.mechanics.params import FacetParams  # noqa: E402
 from ldpm_implicit.solvers.driver import CONTROLS, PathSettings, follow_path  # noqa: E402
+from ldpm_implicit.solvers.newton import NewtonSettings  # noqa: E402
 from ldpm_implicit.solvers.static import make_system  # noqa: E402
 from ldpm_implicit.tessellation import grid_tessellation  # noqa: E402
 
 P = FacetParams()
-METHODS = [c for c in CONTROLS] + ["arc_length_spherical"]
+# "_explicit": the same control with explicit softening (tensile history held in the step)
+METHODS = [c for c in CONTROLS] + ["arc_length_spherical", "indirect_explicit",
+                                   "dissipation_explicit"]
 
 
 def chain_scene(n):
@@ -73,7 +76,10 @@ def run(scene, method, max_steps=400, time_limit=120.0):
     model, gauge, report, height, width = SCENES[scene]()
     system = make_system(model)
     control = "arc_length" if method.startswith("arc_length") else method
+    control = control.removesuffix("_explicit")
+    softening = "explicit" if method.endswith("_explicit") else "implicit"
     settings = PathSettings(control=control, max_steps=max_steps,
+                            newton=NewtonSettings(softening=softening),
                             arc_length="spherical" if method.endswith("spherical")
                             else "cylindrical",
                             initial_strain_step=2e-6 if scene.startswith("chain") else 2e-5,

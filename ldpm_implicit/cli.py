@@ -198,7 +198,8 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             stop_post_peak=sc.stop_post_peak,
                             max_axial_strain=sc.max_axial_strain,
                             max_wall_time=sc.max_wall_time,
-                            newton=NewtonSettings(newton=sc.newton))
+                            explicit_tolerance=sc.explicit_tolerance,
+                            newton=NewtonSettings(newton=sc.newton, softening=sc.softening))
     bar = None
     if progress:
         from tqdm import tqdm

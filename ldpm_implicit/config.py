@@ -116,7 +116,9 @@ class LoadingCase:
 class SolverConfig:
     """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg"); the path
     following of nonlinear runs (docs/solvers.md): control, arc_length, newton,
-    initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_wall_time (s)."""
+    initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_wall_time (s);
+    softening ("implicit", or "explicit": the tensile history held within each step) and
+    explicit_tolerance (residual the held history may leave, x the peak force)."""
 
     petsc_options: dict = field(default_factory=dict)
     control: str = "dissipation"
@@ -127,6 +129,8 @@ class SolverConfig:
     stop_post_peak: float = 0.2
     max_axial_strain: float = 0.02
     max_wall_time: float = float("inf")
+    softening: str = "implicit"
+    explicit_tolerance: float = 0.01
 
 
 @dataclass(frozen=True)
@@ -229,7 +233,9 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.integer("max_steps", d.max_steps, lo=1, hi=10**6),
         t.number("stop_post_peak", d.stop_post_peak, lo=0.0, hi=1.0, hi_open=True),
         t.number("max_axial_strain", d.max_axial_strain, lo=0.0, hi=1.0, lo_open=True),
-        t.number("max_wall_time", None, lo=0.0, lo_open=True, unit="s") or d.max_wall_time)
+        t.number("max_wall_time", None, lo=0.0, lo_open=True, unit="s") or d.max_wall_time,
+        t.choice("softening", ("implicit", "explicit"), d.softening),
+        t.number("explicit_tolerance", d.explicit_tolerance, lo=0.0, hi=1.0, lo_open=True))
     t.finish()
     return cfg
 

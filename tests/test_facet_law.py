@@ -168,15 +168,15 @@ def test_friction_bounded_and_reached(sigma_N):
     assert np.isclose(sbs[-1], expected - P.mu_inf * sigma_N)
 
 
-def _fd_tangent(c, E, state, h):
+def _fd_tangent(c, E, state, h, frozen=False):
     fd = np.zeros((len(E[0]), 2, 3))
     for j in range(3):
         plus = [e.copy() for e in E]
         minus = [e.copy() for e in E]
         plus[j] += h
         minus[j] -= h
-        rp = facet_response(P, c, *plus, state, tangent="none")
-        rm = facet_response(P, c, *minus, state, tangent="none")
+        rp = facet_response(P, c, *plus, state, tangent="none", frozen_history=frozen)
+        rm = facet_response(P, c, *minus, state, tangent="none", frozen_history=frozen)
         fd[:, 0, j] = (rp.sigma_N - rm.sigma_N) / (2 * h)
         fd[:, 1, j] = (rp.sigma_T - rm.sigma_T) / (2 * h)
     return fd
@@ -201,6 +201,43 @@ def test_tangent_matches_central_differences():
     crushed = ~ten & np.isclose(r.sigma_N, -compressive_boundary(P, E[0], E[2])[0]) & smooth
     sliding = ~ten & np.isclose(np.abs(r.sigma_T), shear_boundary(P, r.sigma_N)[0]) & smooth
     assert softening.sum() > 100 and crushed.sum() > 50 and sliding.sum() > 50
+
+
+def test_frozen_history_holds_the_tensile_boundary_and_its_tangent():
+    """Explicit softening: within a step the maxima stay at the committed ones and a point
+    pulled past the held boundary goes on along its secant sigma_bt / eps_max (elastic before
+    the peak), a positive stiffness; committing the full law afterwards softens it."""
+    c = tension_constants(P, np.array([5.0]))
+    eps0 = P.sigma_t / P.E0
+    zero = np.zeros(1)
+
+    def commit(e, state):
+        return facet_response(P, c, np.array([e]), zero, zero, state).state
+
+    pre = commit(0.9 * eps0, FacetState.virgin(1))
+    held = facet_response(P, c, np.array([3.0 * eps0]), zero, zero, pre, frozen_history=True)
+    assert held.sigma_N[0] == pytest.approx(3.0 * P.sigma_t, rel=1e-12)   # E0 eps
+    soft = commit(2.0 * eps0, pre)
+    s_b = soft.sigma_N[0]
+    assert s_b < 0.9 * P.sigma_t
+    held = facet_response(P, c, np.array([2.5 * eps0]), zero, zero, soft, frozen_history=True)
+    full = facet_response(P, c, np.array([2.5 * eps0]), zero, zero, soft)
+    assert held.sigma_N[0] == pytest.approx(1.25 * s_b, rel=1e-12)        # the secant
+    assert held.tangent[0, 0, 0] == pytest.approx(s_b / (2.0 * eps0), rel=1e-9)
+    assert full.sigma_N[0] < s_b                                          # softened
+    assert held.state.eps_N_max[0] == soft.eps_N_max[0]
+    # consistent tangent of the held law on random states, as for the full law
+    n = 4000
+    c, state, (eN, eT, eV), rng = random_states(P, n, seed=3)
+    d = rng.normal(size=(3, n)) * np.array([[5e-5], [5e-5], [2e-4]])
+    E = [eN + d[0], eT + d[1], eV + d[2]]
+    r = facet_response(P, c, *E, state, frozen_history=True)
+    fd = _fd_tangent(c, E, state, 1e-9, frozen=True)
+    fd_half = _fd_tangent(c, E, state, 2.5e-10, frozen=True)
+    scale = np.maximum(np.linalg.norm(fd, axis=(1, 2)), 1e-3 * P.E0)
+    smooth = np.linalg.norm(fd - fd_half, axis=(1, 2)) < 1e-7 * scale
+    assert smooth.mean() > 0.95
+    assert (np.linalg.norm(r.tangent - fd, axis=(1, 2)) / scale)[smooth].max() < 1e-6
 
 
 def test_secant_is_positive_semidefinite_and_elastic_mode():

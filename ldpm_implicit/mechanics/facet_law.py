@@ -78,7 +78,7 @@ class FacetResponse:
 
 def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
                    old: FacetState, tangent: str = "consistent",
-                   elastic: bool = False) -> FacetResponse:
+                   elastic: bool = False, frozen_history: bool = False) -> FacetResponse:
     """Stresses at total strains (eps_N, eps_T, eps_V) from the converged state ``old``.
 
     tangent: "consistent" (algorithmic), "secant" (positive semi-definite, for robust
@@ -101,7 +101,7 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
     it, ic = np.flatnonzero(ten), np.flatnonzero(~ten)
     if it.size:
         res = _tension(p, const.sigma_t[it], const.H_t[it], eps_N[it], eps_T[it],
-                       old.take(it), tangent)
+                       old.take(it), tangent, frozen_history)
         sN[it], sT[it], eN_max[it], eT_max[it] = res[:4]
         if want:
             D[it, :, :2] = res[4]
@@ -154,12 +154,14 @@ def tensile_boundary(p: FacetParams, sigma_t, H_t, omega, eps_max):
     return sbt, np.where(over >= 0.0, -H * g, 0.0), ds0 * g + s0 * dg
 
 
-def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
+def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = False):
     a = p.alpha
     eps = np.sqrt(eN * eN + a * eT * eT)                                   # (17)
     aT = np.abs(eT)
     omega = np.arctan2(eN, np.sqrt(a) * aT)                                 # (18)
     grow_N, grow_T = eN > old.eps_N_max, aT > old.eps_T_max
+    if frozen:
+        grow_N = grow_T = np.zeros(eN.shape, bool)
     eN_max = np.where(grow_N, eN, old.eps_N_max)                            # (28)
     eT_max = np.where(grow_T, aT, old.eps_T_max)
     eps_max = np.sqrt(eN_max**2 + a * eT_max**2)
@@ -173,13 +175,26 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
     e_old = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), 0.0)
     # opening from a closed state: continue from the shear the friction law gives at
     # eps_N = 0 (|sigma_T| <= sigma_s), so sigma_T is continuous across eps_N = 0
+    d_start = np.zeros(eN.shape)      # d (s_old - E0 e_old) / d eps_T of that start
     if not np.all(was_open):
-        t0 = np.clip(old.sigma_T + a * p.E0 * (eT - old.eps_T), -p.sigma_s, p.sigma_s)
+        t_raw = old.sigma_T + a * p.E0 * (eT - old.eps_T)
+        t0 = np.clip(t_raw, -p.sigma_s, p.sigma_s)
         s_old = np.where(was_open, s_old, np.abs(t0) / np.sqrt(a))
         e_old = np.where(was_open, e_old, np.sqrt(a) * aT)
+        d_start = np.where(was_open, 0.0, np.sqrt(a) * p.E0 * (
+            np.sign(t0) * (np.abs(t_raw) < p.sigma_s) - np.sign(eT)))
     trial = s_old + p.E0 * (eps - e_old)
     on_boundary = trial >= sbt      # at the boundary itself: the loading (softening) slope
     sigma = np.minimum(sbt, np.maximum(0.0, trial))                         # (26)
+    if frozen:
+        # past the held boundary: on along its secant slope k = sigma_bt / eps_max (<= E0),
+        # so that the step's problem keeps a positive stiffness (no plateau mechanism);
+        # committing the full law afterwards brings the stress back to the boundary (26)
+        held_max = eps_max > TINY_STRAIN
+        em = np.where(held_max, eps_max, 1.0)
+        capped = ~held_max | (sbt >= p.E0 * em)
+        k = np.where(capped, p.E0, sbt / em)
+        sigma = np.where(on_boundary, sbt + k / p.E0 * (trial - sbt), sigma)
     safe = np.where(eps > TINY_STRAIN, eps, 1.0)
     unstrained = eps <= TINY_STRAIN
     ratio = np.where(unstrained, p.E0, sigma / safe)
@@ -203,8 +218,14 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent):
     d_bound = np.where(closed, 0.0, 1.0)[:, None] * (
         dsbt_dmax[:, None] * dmax + dsbt_dw[:, None] * dw)
     elastic_branch = (trial > 0.0) & ~on_boundary
+    elastic_slope = p.E0 * de
+    elastic_slope[:, 1] += d_start
+    if frozen:
+        dk = np.where(capped[:, None], 0.0, d_bound / em[:, None])
+        d_bound = (d_bound * (1.0 - k / p.E0)[:, None] + (k / p.E0)[:, None] * elastic_slope
+                   + ((trial - sbt) / p.E0)[:, None] * dk)
     dsigma = np.where(on_boundary[:, None], d_bound,
-                      np.where(elastic_branch[:, None], p.E0 * de, 0.0))
+                      np.where(elastic_branch[:, None], elastic_slope, 0.0))
     # sigma_N = sigma eN/eps, sigma_T = sigma a eT/eps
     direction = np.stack([eN / safe, a * eT / safe], axis=-1)              # (n, 2)
     D = direction[:, :, None] * dsigma[:, None, :]

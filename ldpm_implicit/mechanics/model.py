@@ -66,13 +66,14 @@ def force_controlled(model: Model) -> Model:
 
 
 def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
-             tangent: str = "consistent") -> FacetResponse:
+             tangent: str = "consistent", frozen_history: bool = False) -> FacetResponse:
     """The facet law at ``points`` (indices) for strains ``eps`` = (eps_N, eps_T, eps_V) there;
     platen points elastic, frictionless ones without shear."""
     eN, eT, eV = eps
     p = model.params
     const = TensionConstants(model.const.sigma_t[points], model.const.H_t[points])
-    res = facet_response(p, const, eN, eT, eV, state, tangent=tangent, elastic=model.elastic)
+    res = facet_response(p, const, eN, eT, eV, state, tangent=tangent, elastic=model.elastic,
+                         frozen_history=frozen_history)
     plat = model.platen_point[points]
     if model.elastic or not np.any(plat):
         sN, sT, D = res.sigma_N, res.sigma_T, res.tangent

@@ -70,6 +70,7 @@ class PathSettings:
     max_new_cracks: float = 0.005          # fraction of points (>= 2) newly softening a step
     newton: NewtonSettings = field(default_factory=NewtonSettings)
     fallback: bool = True                  # retry a failed full-Newton step with secants
+    explicit_tolerance: float = 0.01       # explicit softening: residual left / peak force
 
 
 @dataclass
@@ -167,10 +168,12 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     prev_increment = None
     peak, passed_peak = 0.0, False
     iterations = factorizations = 0
-    cuts, step = 0, 0
+    cuts = accuracy_cuts = step = 0
+    tau_accuracy = last_explicit_error = 0.0
     max_secant = 0.0
     loose_steps = 0
     unloading_steps = 0
+    explicit = settings.newton.softening == "explicit"
     fallback = replace(settings.newton, newton="secant",
                        max_iterations=4 * settings.newton.max_iterations)
     stop = f"maximum number of steps ({settings.max_steps}) reached"
@@ -194,15 +197,34 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                 force_floor, peak))
         iterations += result.iterations
         factorizations += 0 if settings.newton.newton == "modified" else result.iterations
+        explicit_error = 0.0
+        if result.converged and explicit:
+            # the step was solved with the tensile history held; commit the full law at
+            # the converged displacements: its stresses are at most the held ones
+            f_full, full = respond(system, result.q, "none")
+            explicit_error = float(np.max(np.abs(f_full - result.f_int)[free])) / max(
+                force_floor, peak)
+            result.state, result.f_int = full.state, f_full
         damage = tensile_damage(p, const, result.state) if result.converged else None
         new_cracks = (asm.sum_over_ranks(np.sum((damage > 0) & (damage_old == 0)))
                       if result.converged else 0.0)
-        too_many = new_cracks > crack_limit and tau[ctrl] > 4 * settings.min_step * first[ctrl]
-        if not result.converged or too_many:
-            reason = result.reason if not result.converged else \
-                f"{new_cracks:.0f} points started to soften in one step"
+        # accuracy cuts: for the new cracks at most 3; for the residual the held history
+        # leaves, while halving the step reduces it (by 20 % at least), at most 8
+        too_many = new_cracks > crack_limit and accuracy_cuts < 3
+        helps = accuracy_cuts == 0 or explicit_error < 0.8 * last_explicit_error
+        too_coarse = (explicit_error > settings.explicit_tolerance and helps
+                      and accuracy_cuts < 8)
+        unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
+        last_explicit_error = explicit_error
+        if not result.converged or too_many or too_coarse:
+            reason = result.reason if not result.converged else (
+                f"{new_cracks:.0f} points started to soften in one step" if too_many else
+                f"softening within the step left a residual of {explicit_error:.1%}")
             failures.append((step + 1, f"{ctrl}: {reason} (step {tau[ctrl]:.3g})"))
             cuts += 1
+            if result.converged:
+                tau_accuracy = tau[ctrl] if accuracy_cuts == 0 else tau_accuracy
+                accuracy_cuts += 1
             asm.tangent(predictor_D)          # the same predictor for the retry
             tau[ctrl] *= 0.5
             if cuts > settings.max_cuts or tau[ctrl] < settings.min_step * first[ctrl]:
@@ -211,7 +233,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                 break
             continue
         step += 1
-        cuts = 0
+        if unhelpful and accuracy_cuts:   # shorter steps did not help: do not keep them
+            tau[ctrl] = tau_accuracy
+        cuts = accuracy_cuts = 0
         loose_steps += int(result.loose)
         dq = result.q - q
         _account(energy, system, result, q, lam, f_old, f_hat)
@@ -221,7 +245,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                                    f"{(lam - result.lam) / peak:.0%} of the peak in one step"))
         q, lam, f_old = result.q, result.lam, result.f_int
         system.state, damage_old = result.state, damage
-        if result.tangent is not None:      # the matrix holds this tangent now
+        if explicit:        # the next step's predictor: the held law at the new history
+            predictor_D = respond(system, q, "consistent", True)[1].tangent
+        elif result.tangent is not None:      # the matrix holds this tangent now
             predictor_D = result.tangent
         rec = StepRecord(step, lam, float(f_hat @ q),
                          float(report @ q) if report is not None else 0.0,

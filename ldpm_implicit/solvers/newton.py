@@ -32,6 +32,7 @@ class NewtonSettings:
     tol_energy: float = 1e-12
     tol_force_loose: float = 1e-3
     line_search: int = 4
+    softening: str = "implicit"      # or "explicit": tensile history held within the step
 
 
 @dataclass
@@ -56,6 +57,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
     free = system.assembler.free
     fh = f_hat[free]
     kind = "secant" if settings.newton == "secant" else "consistent"
+    frozen = settings.softening == "explicit"
     try:
         dq_f = solve_free(system, fh)
         zero = np.zeros(len(free))
@@ -69,7 +71,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         q = q0.copy()
         q[free] += Dq
         lam = lam0 + Dl
-        f, res = respond(system, q, kind if with_tangent else "none")
+        f, res = respond(system, q, kind if with_tangent else "none", frozen)
         r = f[free] - lam * fh
         if with_tangent and hasattr(constraint, "update"):
             constraint.update(q, res)       # a constraint on the facets' state
@@ -116,7 +118,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         q, lam, f, res, r = evaluate(Dq, Dl, reassemble)
     if best is not None and best[0] <= settings.tol_force_loose * best[5]:
         rnorm, q, lam, res, f, _ = best
-        _, res = respond(system, q, kind)     # the matrix must hold the tangent at q
+        _, res = respond(system, q, kind, frozen)   # the matrix must hold the tangent at q
         return StepResult(True, q, lam, settings.max_iterations, residuals, res.state, f,
                           tangent=res.tangent, loose=True)
     return StepResult(False, q0, lam0, settings.max_iterations, residuals,

@@ -50,11 +50,13 @@ def _db_wants_gamg() -> bool:
     return db.hasName(PREFIX + "pc_type") and db.getString(PREFIX + "pc_type") == "gamg"
 
 
-def respond(system: System, q: np.ndarray, tangent: str = "consistent"
-            ) -> tuple[np.ndarray, FacetResponse]:
-    """Internal force (all DOFs, every rank) at q and this rank's facet response (trial)."""
+def respond(system: System, q: np.ndarray, tangent: str = "consistent",
+            frozen_history: bool = False) -> tuple[np.ndarray, FacetResponse]:
+    """Internal force (all DOFs, every rank) at q and this rank's facet response (trial);
+    frozen_history: the tensile maxima held at the committed state's (facet_response)."""
     kin, pts = system.model.kin, system.points
-    res = evaluate(system.model, kin.strains(q, pts), system.state, pts, tangent)
+    res = evaluate(system.model, kin.strains(q, pts), system.state, pts, tangent,
+                   frozen_history)
     f = system.assembler.internal_force(res.sigma_N, res.sigma_T)
     if tangent != "none":
         system.assembler.tangent(res.tangent)
