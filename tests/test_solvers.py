@@ -71,6 +71,34 @@ def test_methods_that_cannot_turn_the_snap_back_report_it(control):
     assert result.failures
 
 
+def test_relaxation_lets_displacement_control_jump_and_keeps_the_energy():
+    """Where displacement control gives up at the snap-back, relaxation at the fixed platen
+    displacement lets the chain jump (flagged) until it is in equilibrium again, on the
+    closed-form softening branch; displacement control then follows that branch, and the
+    damping's work closes the energy balance."""
+    chain = Chain(20)
+    system = make_system(chain.model(P))
+    settings = PathSettings(control="displacement", initial_strain_step=2e-6,
+                            stop_post_peak=0.0, relaxation_steps=500, max_steps=55)
+    result = follow_path(system, settings, chain.height, chain.b)
+    system.destroy()
+    relaxed = [r for r in result.records if r.control == "relaxation"]
+    assert relaxed and all(r.jump for r in relaxed)
+    assert any("relaxing" in msg for _, msg in result.failures)
+    assert all(abs(r.displacement - relaxed[0].displacement) < 1e-12 for r in relaxed)
+    after = [r for r in result.records if r.step > relaxed[-1].step]
+    peak = max(r.force for r in result.records)
+    assert len(after) > 10 and after[-1].force < 0.2 * peak
+    F = np.array([r.force for r in after])
+    d = np.array([r.displacement for r in after])
+    assert np.abs(d - chain.closed_form(P, F / chain.b, np.ones(len(F), bool))).max() \
+        < 0.01 * d[0]
+    for r in result.records:
+        balance = r.elastic_energy + r.dissipated + r.viscous
+        assert abs(r.external_work - balance) <= 1e-4 * abs(r.external_work) + 1e-12
+    assert relaxed[-1].viscous > 0.3 * relaxed[-1].external_work   # the released energy
+
+
 def test_without_snap_back_displacement_control_passes():
     chain, result = run_chain(3, "displacement")          # (n - 1) < E0 / H: no snap-back
     err, F, d, k = closed_form_error(chain, result)

@@ -7,18 +7,20 @@ from pathlib import Path
 import numpy as np
 
 CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
-                 "dissipated_energy", "external_work", "iterations", "control")
+                 "dissipated_energy", "external_work", "iterations", "control", "viscous_work")
 CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = platen force / "
              "width (MPa), both positive in the loading direction (compression positive in a "
              "compression run); lateral_strain = lateral expansion / width; energies in "
-             "N mm per mm thickness")
+             "N mm per mm thickness; viscous_work: damping of the relaxation steps "
+             "(control = relaxation, a jump), external_work = stored + dissipated + viscous")
 
 
 def curve_rows(records, height: float, width: float) -> list[tuple]:
     """One row per converged step, after a row for the unloaded start (step 0)."""
-    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start")] if records else []
+    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0)] if records else []
     return start + [(r.step, r.displacement / height, r.force / width, r.gauge / width,
-                     r.dissipated, r.external_work, r.iterations, r.control) for r in records]
+                     r.dissipated, r.external_work, r.iterations, r.control, r.viscous)
+                    for r in records]
 
 
 def write_curve(path: str | Path, rows) -> None:
@@ -26,7 +28,7 @@ def write_curve(path: str | Path, rows) -> None:
         fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
         for r in rows:
             fh.write(f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
-                     f"{r[6]},{r[7]}\n")
+                     f"{r[6]},{r[7]},{r[8]:.8g}\n")
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:

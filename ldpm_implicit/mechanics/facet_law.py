@@ -166,11 +166,17 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     eT_max = np.where(grow_T, aT, old.eps_T_max)
     eps_max = np.sqrt(eN_max**2 + a * eT_max**2)
     sbt, dsbt_dmax, dsbt_dw = tensile_boundary(p, sigma_t, H_t, omega, eps_max)
-    # k_t rule: once unloaded below k_t times the inelastic strain the boundary vanishes
-    closed = eps <= p.k_t * (eps_max - sbt / p.E0)
+    # k_t rule: once unloaded below k_t times the inelastic strain the boundary vanishes;
+    # a switch of the stress, so with the history held it is decided on the committed strain
+    threshold = p.k_t * (eps_max - sbt / p.E0)
+    was_open = old.eps_N > 0.0
+    if frozen:     # (a point opening from compression: on its current strain, as below)
+        e_committed = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), eps)
+        closed = e_committed <= threshold
+    else:
+        closed = eps <= threshold
     sbt = np.where(closed, 0.0, sbt)
     # incremental elastic predictor in the effective stress (from zero after compression)
-    was_open = old.eps_N > 0.0
     s_old = np.where(was_open, np.sqrt(old.sigma_N**2 + old.sigma_T**2 / a), 0.0)
     e_old = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), 0.0)
     # opening from a closed state: continue from the shear the friction law gives at

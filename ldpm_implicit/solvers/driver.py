@@ -10,8 +10,13 @@ constraint is blind (tangent and secant still alike), a step is taken in displac
 The facet state is committed only at converged steps. Step length: x ``grow`` after a step of
 at most ``easy_iterations`` iterations, halved after a failed attempt (at most ``max_cuts`` in a
 row, never below ``min_step`` x the control's first step), and a step in which more than
-``max_new_cracks`` of the points start to soften is cut too. The run stops with a stated reason
-and keeps every converged step.
+``max_new_cracks`` of the points start to soften is cut too. With explicit softening
+(NewtonSettings.softening) the step is solved with the tensile history held and the full law
+committed after it; the step is halved while the residual that leaves exceeds
+``explicit_tolerance`` and halving reduces it. Where the control gives up and
+``relaxation_steps`` > 0, the platen is held and the structure relaxes through damped steps
+(a reported jump, the damping's work kept as ``viscous``) until it is in equilibrium again.
+The run stops with a stated reason and keeps every converged step.
 
 Energy per converged step (N mm per mm thickness): external work sum 1/2 (P_n + P_n+1) d_delta,
 internal work sum_p w_p 1/2 (s_n + s_n+1) . d_eps, stored elastic energy
@@ -71,6 +76,8 @@ class PathSettings:
     newton: NewtonSettings = field(default_factory=NewtonSettings)
     fallback: bool = True                  # retry a failed full-Newton step with secants
     explicit_tolerance: float = 0.01       # explicit softening: residual left / peak force
+    relaxation_steps: int = 0              # > 0: where the control fails, relax (see above)
+    relaxation_viscosity: float = 0.1      # x C (facet stiffness) per step's strain increment
 
 
 @dataclass
@@ -88,6 +95,7 @@ class StepRecord:
     control: str
     step_length: float
     jump: bool = False
+    viscous: float = 0.0    # work of the relaxation's damping so far (N mm per mm)
 
     @property
     def dissipated(self) -> float:
@@ -117,6 +125,7 @@ class _Energy:
     n: int
     external: float = 0.0
     internal: float = 0.0
+    viscous: float = 0.0      # work of the relaxation's damping (all ranks)
 
     def __post_init__(self):
         self.tension = np.zeros(self.n)
@@ -174,22 +183,29 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     loose_steps = 0
     unloading_steps = 0
     explicit = settings.newton.softening == "explicit"
+    strict = replace(settings.newton, tol_force_loose=settings.newton.tol_force)
     fallback = replace(settings.newton, newton="secant",
                        max_iterations=4 * settings.newton.max_iterations)
     stop = f"maximum number of steps ({settings.max_steps}) reached"
+    viscosity, relaxed_steps = 0.0, 0         # viscosity > 0: relaxing
     while step < settings.max_steps:
         ctrl = control
-        try:
-            constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
-                                     prev_increment, free, settings.blind_ratio, system,
-                                     predictor_D)
-        except StepFailure:
-            ctrl = "displacement"      # dissipation still blind: a displacement step
-            constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
-                                     prev_increment, free, settings.blind_ratio, system)
-        result = newton_step(system, q, lam, f_hat, constraint, settings.newton,
-                             max(force_floor, peak))
-        if not result.converged and settings.newton.newton == "full" and settings.fallback:
+        if viscosity > 0:
+            ctrl, constraint = "relaxation", displacement_control(f_hat[free], 0.0)
+        else:
+            try:
+                constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
+                                         prev_increment, free, settings.blind_ratio, system,
+                                         predictor_D)
+            except StepFailure:
+                ctrl = "displacement"      # dissipation still blind: a displacement step
+                constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
+                                         prev_increment, free, settings.blind_ratio, system)
+        result = newton_step(system, q, lam, f_hat, constraint,
+                             strict if viscosity > 0 else settings.newton,
+                             max(force_floor, peak), viscosity)
+        if (not result.converged and settings.newton.newton == "full" and settings.fallback
+                and viscosity == 0):
             # the same step again with secant iterations: slower, but they do not cycle
             iterations += result.iterations
             asm.tangent(predictor_D)
@@ -198,9 +214,10 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         iterations += result.iterations
         factorizations += 0 if settings.newton.newton == "modified" else result.iterations
         explicit_error = 0.0
-        if result.converged and explicit:
-            # the step was solved with the tensile history held; commit the full law at
-            # the converged displacements: its stresses are at most the held ones
+        if result.converged and (explicit or viscosity > 0):
+            # the step was solved with the tensile history held (or with damping): commit
+            # the full law at the converged displacements (held: its stresses are at most
+            # the held ones)
             f_full, full = respond(system, result.q, "none")
             explicit_error = float(np.max(np.abs(f_full - result.f_int)[free])) / max(
                 force_floor, peak)
@@ -210,24 +227,38 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                       if result.converged else 0.0)
         # accuracy cuts: for the new cracks at most 3; for the residual the held history
         # leaves, while halving the step reduces it (by 20 % at least), at most 8
-        too_many = new_cracks > crack_limit and accuracy_cuts < 3
+        too_many = new_cracks > crack_limit and accuracy_cuts < 3 and viscosity == 0
         helps = accuracy_cuts == 0 or explicit_error < 0.8 * last_explicit_error
         too_coarse = (explicit_error > settings.explicit_tolerance and helps
-                      and accuracy_cuts < 8)
+                      and accuracy_cuts < 8 and viscosity == 0)
         unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
         last_explicit_error = explicit_error
         if not result.converged or too_many or too_coarse:
             reason = result.reason if not result.converged else (
                 f"{new_cracks:.0f} points started to soften in one step" if too_many else
                 f"softening within the step left a residual of {explicit_error:.1%}")
-            failures.append((step + 1, f"{ctrl}: {reason} (step {tau[ctrl]:.3g})"))
+            failures.append((step + 1, f"{ctrl}: {reason} (step {tau.get(ctrl, 0.0):.3g})"))
             cuts += 1
             if result.converged:
                 tau_accuracy = tau[ctrl] if accuracy_cuts == 0 else tau_accuracy
                 accuracy_cuts += 1
             asm.tangent(predictor_D)          # the same predictor for the retry
+            if viscosity > 0:        # a relaxation step failed: more damping
+                viscosity *= 4.0
+                if viscosity <= 1e4 * settings.relaxation_viscosity:
+                    continue
+                stop = f"step {step + 1}: relaxation failed (last: {reason})"
+                break
             tau[ctrl] *= 0.5
             if cuts > settings.max_cuts or tau[ctrl] < settings.min_step * first[ctrl]:
+                if settings.relaxation_steps > 0 and step > 0:
+                    # let the structure jump: relax at a fixed platen displacement
+                    failures.append((step + 1, f"{ctrl}: gave up; relaxing at a fixed "
+                                               "platen displacement (a jump)"))
+                    viscosity, relaxed_steps = settings.relaxation_viscosity, 0
+                    tau[ctrl] *= 2.0 ** cuts
+                    cuts = accuracy_cuts = 0
+                    continue
                 stop = (f"step {step + 1}: {ctrl} failed {cuts} times in a row, step "
                         f"{tau[ctrl]:.3g} (last: {reason})")
                 break
@@ -238,9 +269,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         cuts = accuracy_cuts = 0
         loose_steps += int(result.loose)
         dq = result.q - q
-        _account(energy, system, result, q, lam, f_old, f_hat)
-        jump = peak > 0 and lam - result.lam > settings.jump_fraction * peak
-        if jump:
+        _account(energy, system, result, q, lam, f_old, f_hat, viscosity)
+        jump = viscosity > 0 or (peak > 0 and lam - result.lam > settings.jump_fraction * peak)
+        if jump and viscosity == 0:
             failures.append((step, f"{ctrl}: the load dropped by "
                                    f"{(lam - result.lam) / peak:.0%} of the peak in one step"))
         q, lam, f_old = result.q, result.lam, result.f_int
@@ -255,7 +286,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                          asm.sum_over_ranks(_elastic_energy(system, system.state).sum()),
                          asm.sum_over_ranks(energy.tension.sum()),
                          asm.sum_over_ranks(energy.compression.sum()),
-                         result.iterations, ctrl, tau[ctrl], jump)
+                         result.iterations, ctrl, tau.get(ctrl, 0.0), jump,
+                         energy.viscous)
         records.append(rec)
         if on_step is not None:
             on_step(rec, q, system.state)
@@ -274,8 +306,20 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             break
         peak = max(peak, lam)
         passed_peak = passed_peak or lam < 0.98 * peak
+        if viscosity > 0:
+            relaxed_steps += 1
+            out_of_balance = np.max(np.abs(result.f_int[free] - lam * f_hat[free]))
+            if out_of_balance <= settings.newton.tol_force_loose * max(force_floor, peak):
+                viscosity = 0.0          # in equilibrium again: the control resumes
+            elif relaxed_steps >= settings.relaxation_steps:
+                stop = f"step {step}: the relaxation did not settle in {relaxed_steps} steps"
+                break
+            else:                        # a step that converged: less damping, faster
+                viscosity = max(settings.relaxation_viscosity, viscosity / 2.0)
         # ---- the next step's control and length
-        if step == 1:
+        if ctrl == "relaxation":
+            pass
+        elif step == 1:
             tau["displacement"] = tau0
             if settings.control != "displacement":
                 control = settings.control
@@ -352,10 +396,15 @@ def _first_event(system: System, dq_unit, free, n_dofs) -> float:
     return (1.0 + 1e-9) / r if r > 0 else np.inf
 
 
-def _account(energy: _Energy, system: System, result, q, lam, f_old, f_hat) -> None:
+def _account(energy: _Energy, system: System, result, q, lam, f_old, f_hat,
+             viscosity: float = 0.0) -> None:
     dq = result.q - q
-    energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
-    energy.internal += 0.5 * float((f_old + result.f_int) @ dq)
+    external = 0.5 * (lam + result.lam) * float(f_hat @ dq)
+    internal = 0.5 * float((f_old + result.f_int) @ dq)
+    energy.external += external
+    energy.internal += internal
+    if viscosity > 0:       # what the facets did not take went into the damping
+        energy.viscous += external - internal
     old, new = system.state, result.state
     w = system.model.kin.weight[system.points]
     work = w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)

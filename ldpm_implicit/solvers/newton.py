@@ -51,9 +51,9 @@ class StepResult:
 
 def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
                 constraint: LinearConstraint | ArcLength, settings: NewtonSettings,
-                force_scale: float) -> StepResult:
+                force_scale: float, viscosity: float = 0.0) -> StepResult:
     """Solve one step from the converged (q0, lam0); the tangent in system's matrix (the last
-    one assembled, at q0) is the predictor's."""
+    one assembled, at q0) is the predictor's. viscosity: see static.respond."""
     free = system.assembler.free
     fh = f_hat[free]
     kind = "secant" if settings.newton == "secant" else "consistent"
@@ -71,7 +71,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         q = q0.copy()
         q[free] += Dq
         lam = lam0 + Dl
-        f, res = respond(system, q, kind if with_tangent else "none", frozen)
+        f, res = respond(system, q, kind if with_tangent else "none", frozen, viscosity)
         r = f[free] - lam * fh
         if with_tangent and hasattr(constraint, "update"):
             constraint.update(q, res)       # a constraint on the facets' state
@@ -118,7 +118,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         q, lam, f, res, r = evaluate(Dq, Dl, reassemble)
     if best is not None and best[0] <= settings.tol_force_loose * best[5]:
         rnorm, q, lam, res, f, _ = best
-        _, res = respond(system, q, kind, frozen)   # the matrix must hold the tangent at q
+        _, res = respond(system, q, kind, frozen, viscosity)   # the matrix: the tangent at q
         return StepResult(True, q, lam, settings.max_iterations, residuals, res.state, f,
                           tangent=res.tangent, loose=True)
     return StepResult(False, q0, lam0, settings.max_iterations, residuals,

@@ -51,15 +51,30 @@ def _db_wants_gamg() -> bool:
 
 
 def respond(system: System, q: np.ndarray, tangent: str = "consistent",
-            frozen_history: bool = False) -> tuple[np.ndarray, FacetResponse]:
+            frozen_history: bool = False, viscosity: float = 0.0
+            ) -> tuple[np.ndarray, FacetResponse]:
     """Internal force (all DOFs, every rank) at q and this rank's facet response (trial);
-    frozen_history: the tensile maxima held at the committed state's (facet_response)."""
+    frozen_history: the tensile maxima held at the committed state's (facet_response).
+
+    viscosity c > 0 adds a facet stress c C (e - e_n), C = diag(E0, alpha E0), e_n the
+    committed strains, to the force and c C to the tangent, not to the response: the
+    pseudo-time damping of the relaxation steps (driver.py)."""
     kin, pts = system.model.kin, system.points
-    res = evaluate(system.model, kin.strains(q, pts), system.state, pts, tangent,
-                   frozen_history)
-    f = system.assembler.internal_force(res.sigma_N, res.sigma_T)
+    strains = kin.strains(q, pts)
+    res = evaluate(system.model, strains, system.state, pts, tangent, frozen_history)
+    sN, sT, D = res.sigma_N, res.sigma_T, res.tangent
+    if viscosity > 0:
+        p = system.model.params
+        kN, kT = viscosity * p.E0, viscosity * p.alpha * p.E0
+        sN = sN + kN * (strains[0] - system.state.eps_N)
+        sT = sT + kT * (strains[1] - system.state.eps_T)
+        if D is not None:
+            D = D.copy()
+            D[:, 0, 0] += kN
+            D[:, 1, 1] += kT
+    f = system.assembler.internal_force(sN, sT)
     if tangent != "none":
-        system.assembler.tangent(res.tangent)
+        system.assembler.tangent(D)
     return f, res
 
 
