@@ -60,6 +60,53 @@ def test_tension_energy_columns_balance(tension_run):
     assert c["dissipated_energy"][-1] > 0.5 * c["external_work"][-1]
 
 
+COMPRESSION = CASE.replace("height = 40.0", "height = 60.0") \
+    .replace('"tension"', '"compression"').replace('"bonded"', '"frictionless"') + """[solver]
+control = "indirect"
+softening = "explicit"
+relaxation_steps = 300
+stop_post_peak = 0.5
+"""
+
+
+@pytest.fixture(scope="module")
+def compression_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run_c")
+    case = out / "c.toml"
+    case.write_text(COMPRESSION)
+    assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
+    return out / "o"
+
+
+def test_compression_to_post_peak_end_to_end(compression_run):
+    """30 x 60 mm between frictionless platens, lateral-expansion control with explicit
+    softening: through the peak (the splitting snap-back, followed by the lateral gauge) to
+    half the peak stress; outputs as for tension."""
+    import meshio
+
+    s = json.loads((compression_run / "summary.json").read_text())
+    assert "post-peak target" in s["stop_reason"], s["stop_reason"]
+    c = read_curve(compression_run / "curve.csv")
+    stress = c["axial_stress"]
+    k = int(np.argmax(stress))
+    assert 0 < k < len(stress) - 1 and stress[-1] <= 0.5 * stress[k]
+    assert np.all(np.diff(stress[:k + 1]) > -0.02 * stress[k])     # rises to the peak
+    # compression: strength ~ 7 x the tensile one (target concrete: 25.9 / 3.0)
+    assert 15.0 < s["peak_stress"] < 40.0
+    assert c["lateral_strain"][-1] > c["lateral_strain"][k] > 0     # it expands laterally
+    # the dissipated (and damped) energy never exceeds the work done
+    assert np.all(c["dissipated_energy"] + c["viscous_work"]
+                  <= c["external_work"] * (1 + 1e-6) + 1e-12)
+    for name in ("curve.png", "cracks.png"):
+        assert is_png(compression_run / name)
+    pvd = (compression_run / "facets.pvd").read_text()
+    last = [line.split('file="')[1].split('"')[0] for line in pvd.splitlines()
+            if "file=" in line][-1]
+    mesh = meshio.read(compression_run / last)
+    for field in ("crack_opening", "damage", "sigma_N", "sigma_T"):
+        assert field in mesh.cell_data
+
+
 @pytest.mark.parametrize("text,field", [
     ("[loading]\nkind = \"shear\"\n", "[loading] kind"),
     ("[loading]\nkind = \"tension\"\ndisplacement = -1.0\n", "[loading] displacement"),
