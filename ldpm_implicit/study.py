@@ -168,7 +168,8 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
     for fam, cs in curves.items():
         top = min(c["axial_strain"].max() for c in cs)
         grid = np.linspace(0, top, 200)
-        ys = np.array([np.interp(grid, c["axial_strain"], c["axial_stress"]) for c in cs])
+        ys = np.array([np.interp(grid, *stiff_machine_curve(c["axial_strain"],
+                                                          c["axial_stress"])) for c in cs])
         line, = ax.plot(1e3 * grid, ys.mean(0), label=f"{fam} ({len(cs)})")
         ax.fill_between(1e3 * grid, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.2)
     ax.set_xlabel("axial strain (‰)")
@@ -201,3 +202,14 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         plt.close(fig)
     if panels:
         save_cracks(out / "failure_patterns.png", panels)
+
+
+def stiff_machine_curve(strain: np.ndarray, stress: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """The curve a displacement-controlled test would record: against the largest strain so
+    far, a snap-back (the strain falling back) becomes a drop at that strain; strictly
+    increasing strains, the last stress at each, so that curves can be averaged."""
+    reach = np.maximum.accumulate(strain)
+    keep = np.append(reach[1:] > reach[:-1], True)      # the last point at each reach
+    return reach[keep], stress[keep]
+

@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 
 from ldpm_implicit.cli import main
@@ -76,3 +77,16 @@ def test_paper_study_files_parse():
     assert full.seeds == (1, 2, 3, 4, 5) and quick.seeds == (1,)
     assert full.overrides["loading"]["kind"] == "compression"
     assert quick.overrides["solver"]["max_wall_time"] > 0
+
+
+def test_stiff_machine_curve_turns_snap_backs_into_drops():
+    """Mean curves average the curve a displacement-controlled test would record: against
+    the largest strain so far, strictly increasing, a snap-back as a drop."""
+    from ldpm_implicit.study import stiff_machine_curve
+
+    strain = np.array([0.0, 1.0, 2.0, 3.0, 2.5, 2.8, 3.5, 3.2, 4.0])
+    stress = np.array([0.0, 10.0, 20.0, 25.0, 15.0, 16.0, 18.0, 12.0, 13.0])
+    e, s = stiff_machine_curve(strain, stress)
+    assert np.all(np.diff(e) > 0)
+    assert e.tolist() == [0.0, 1.0, 2.0, 3.0, 3.5, 4.0]
+    assert s.tolist() == [0.0, 10.0, 20.0, 16.0, 12.0, 13.0]
