@@ -197,9 +197,9 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
         # so that the step's problem keeps a positive stiffness (no plateau mechanism);
         # committing the full law afterwards brings the stress back to the boundary (26)
         held_max = eps_max > TINY_STRAIN
-        em = np.where(held_max, eps_max, 1.0)
-        capped = ~held_max | (sbt >= p.E0 * em)
-        k = np.where(capped, p.E0, sbt / em)
+        em_held = np.where(held_max, eps_max, 1.0)
+        capped = ~held_max | (sbt >= p.E0 * em_held)
+        k = np.where(capped, p.E0, sbt / em_held)
         sigma = np.where(on_boundary, sbt + k / p.E0 * (trial - sbt), sigma)
     safe = np.where(eps > TINY_STRAIN, eps, 1.0)
     unstrained = eps <= TINY_STRAIN
@@ -227,7 +227,7 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     elastic_slope = p.E0 * de
     elastic_slope[:, 1] += d_start
     if frozen:
-        dk = np.where(capped[:, None], 0.0, d_bound / em[:, None])
+        dk = np.where(capped[:, None], 0.0, d_bound / em_held[:, None])
         d_bound = (d_bound * (1.0 - k / p.E0)[:, None] + (k / p.E0)[:, None] * elastic_slope
                    + ((trial - sbt) / p.E0)[:, None] * dk)
     dsigma = np.where(on_boundary[:, None], d_bound,
