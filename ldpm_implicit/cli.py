@@ -199,6 +199,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             max_axial_strain=sc.max_axial_strain,
                             max_wall_time=sc.max_wall_time,
                             explicit_tolerance=sc.explicit_tolerance,
+                            extrapolate=sc.extrapolate,
                             relaxation_steps=sc.relaxation_steps,
                             relaxation_viscosity=sc.relaxation_viscosity,
                             newton=NewtonSettings(newton=sc.newton, softening=sc.softening))

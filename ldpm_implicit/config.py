@@ -118,7 +118,8 @@ class SolverConfig:
     following of nonlinear runs (docs/solvers.md): control, arc_length, newton,
     initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_wall_time (s);
     softening ("implicit", or "explicit": the tensile history held within each step) and
-    explicit_tolerance (residual the held history may leave, x the peak force);
+    explicit_tolerance (residual the held history may leave, x the peak force) and
+    extrapolate (the held maxima extrapolated from the last step's growth, IMPL-EX);
     relaxation_steps (0: off; else where the control gives up, at most this many damped
     steps at a fixed platen displacement, reported as a jump) and relaxation_viscosity."""
 
@@ -132,7 +133,8 @@ class SolverConfig:
     max_axial_strain: float = 0.02
     max_wall_time: float = float("inf")
     softening: str = "implicit"
-    explicit_tolerance: float = 0.01
+    explicit_tolerance: float = 0.005
+    extrapolate: bool = True
     relaxation_steps: int = 0
     relaxation_viscosity: float = 0.1
 
@@ -240,6 +242,7 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.number("max_wall_time", None, lo=0.0, lo_open=True, unit="s") or d.max_wall_time,
         t.choice("softening", ("implicit", "explicit"), d.softening),
         t.number("explicit_tolerance", d.explicit_tolerance, lo=0.0, hi=1.0, lo_open=True),
+        t.get("extrapolate", bool, d.extrapolate),
         t.integer("relaxation_steps", d.relaxation_steps, lo=0, hi=10**5),
         t.number("relaxation_viscosity", d.relaxation_viscosity, lo=0.0, hi=100.0,
                  lo_open=True))

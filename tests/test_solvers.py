@@ -89,8 +89,12 @@ def test_relaxation_lets_displacement_control_jump_and_keeps_the_energy():
     after = [r for r in result.records if r.step > relaxed[-1].step]
     peak = max(r.force for r in result.records)
     assert len(after) > 10 and after[-1].force < 0.2 * peak
-    F = np.array([r.force for r in after])
-    d = np.array([r.displacement for r in after])
+    # on the closed-form branch down to 1 % of the peak (below it d(F) of the exponential
+    # tail is too ill-conditioned to compare: there d grows by half of d[0] per 1000x drop
+    # of F)
+    F = np.array([r.force for r in after if r.force > 0.01 * peak])
+    d = np.array([r.displacement for r in after if r.force > 0.01 * peak])
+    assert len(F) > 5
     assert np.abs(d - chain.closed_form(P, F / chain.b, np.ones(len(F), bool))).max() \
         < 0.01 * d[0]
     for r in result.records:
@@ -183,3 +187,72 @@ def test_newton_converges_quadratically_on_a_hardening_step():
     assert np.all(ratios[np.isfinite(ratios)] < 1e3 / max(tail[0], 1e-300))
     # superlinear: each residual far below the previous one
     assert np.all(tail[1:] < 0.2 * tail[:-1])
+
+
+def test_linearly_implicit_step_solves_the_damped_linear_problem_at_once():
+    """The relaxation's step across a jump of the law is one Newton iteration of the damped
+    problem; on an elastic chain from the virgin state that problem is (1 + c) K q = lambda
+    f_hat at the fixed platen, so one step lands on the elastic solution, whatever c (to the
+    1e-6 E0 floor of the tangent, model.TANGENT_FLOOR: measured 8e-6 relative here)."""
+    from ldpm_implicit.solvers.controls import displacement_control
+    from ldpm_implicit.solvers.newton import linearly_implicit_step
+    from ldpm_implicit.solvers.static import respond, solve_free
+
+    chain = Chain(3)
+    model = chain.model(P)
+    system = make_system(model)
+    free, fh = system.assembler.free, model.load_direction[system.assembler.free]
+    # at q0 all of delta stretches the platen facet (a quarter of the height): 40 % of sigma_t
+    delta = 0.05 * P.sigma_t / P.E0 * chain.height
+    respond(system, np.zeros(model.n_dofs))
+    unit = solve_free(system, fh)
+    exact_q, exact_lam = np.zeros(model.n_dofs), delta / float(fh @ unit)
+    exact_q[free] = exact_lam * unit
+    q0 = delta * model.load_direction                        # the platen moved, cells not
+    for c in (0.1, 10.0):
+        step = linearly_implicit_step(system, q0, 0.0, model.load_direction,
+                                      displacement_control(fh, 0.0), False, c)
+        assert step.converged and step.loose and step.iterations == 1
+        f, _ = respond(system, step.q, "none", False, c)
+        scale = abs(step.lam)
+        assert np.abs(f[free] - step.lam * fh).max() <= 5e-5 * scale
+        assert abs(model.load_direction @ (step.q - q0)) <= 1e-12 * delta
+        assert np.abs(step.q - exact_q).max() <= 5e-5 * delta
+        assert abs(step.lam / (1 + c) - exact_lam) <= 5e-5 * scale
+    system.destroy()
+
+
+def test_explicit_softening_peak_converges_as_its_tolerance_is_halved():
+    """The tolerance on the residual the held history leaves sets the explicit scheme's
+    steps (halving it about doubles them): the compression peak of a 30 x 60 mm specimen
+    converges faster than first order with the extrapolated history (measured 27.40, 27.14,
+    27.06 MPa at 1, 0.5, 0.25 %: differences shrink 2.9 x), and halving the default
+    tolerance (0.5 %) moves it by 0.3 %, under the issue's 1 % for halving the step."""
+    from ldpm_implicit.cases_lib import lateral_gauge
+    from ldpm_implicit.config import parse_case
+    from ldpm_implicit.geometry import generate_mesostructure
+    from ldpm_implicit.mechanics.loading import Loading
+    from ldpm_implicit.mechanics.model import build_model, force_controlled
+    from ldpm_implicit.tessellation import tessellate
+
+    case = parse_case({"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
+                       "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}})
+    lattice = tessellate(case, generate_mesostructure(case)[0])
+    model = force_controlled(build_model(lattice, case.material.params,
+                                         Loading("compression", "frictionless")))
+    gauge = lateral_gauge(lattice, case.aggregates.d_max)
+    peaks, steps = [], []
+    for tolerance in (0.01, 0.005, 0.0025):
+        system = make_system(model)
+        settings = PathSettings(control="indirect", explicit_tolerance=tolerance,
+                                relaxation_steps=300, stop_post_peak=0.9,
+                                newton=NewtonSettings(softening="explicit"))
+        result = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge)
+        system.destroy()
+        assert "post-peak target" in result.stop_reason, result.stop_reason
+        peaks.append(result.peak_force / lattice.width)
+        steps.append(len(result.records))
+    d1, d2 = abs(peaks[0] - peaks[1]), abs(peaks[1] - peaks[2])
+    assert d2 < 0.5 * d1                            # at least first order
+    assert d2 < 0.005 * peaks[2]
+    assert steps[0] < steps[1] < steps[2]           # a tighter tolerance, shorter steps

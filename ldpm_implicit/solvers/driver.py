@@ -11,18 +11,15 @@ The facet state is committed only at converged steps. Step length: x ``grow`` af
 at most ``easy_iterations`` iterations, halved after a failed attempt (at most ``max_cuts`` in a
 row, never below ``min_step`` x the control's first step), and a step in which more than
 ``max_new_cracks`` of the points start to soften is cut too. With explicit softening
-(NewtonSettings.softening) the step is solved with the tensile history held and the full law
-committed after it; the step is halved while the residual that leaves exceeds
-``explicit_tolerance`` and halving reduces it. Where the control gives up and
-``relaxation_steps`` > 0, the platen is held and the structure relaxes through damped steps
-(a reported jump, the damping's work kept as ``viscous``) until it is in equilibrium again.
+(NewtonSettings.softening) the step is solved with the tensile history held (extrapolated
+from the last step, ``extrapolate``) and the full law committed after it; the step is halved
+while the residual that leaves exceeds ``explicit_tolerance`` and halving reduces it. Where
+the control gives up and ``relaxation_steps`` > 0, the platen is held and the structure
+relaxes through damped steps (a reported jump, the damping's work kept as ``viscous``; across
+a jump of the law, one linearly implicit step) until it is in equilibrium again.
 The run stops with a stated reason and keeps every converged step.
 
-Energy per converged step (N mm per mm thickness): external work sum 1/2 (P_n + P_n+1) d_delta,
-internal work sum_p w_p 1/2 (s_n + s_n+1) . d_eps, stored elastic energy
-sum_p w_p (s_N^2 / E_N + s_T^2 / (alpha E_0)) / 2, and the dissipation (internal work minus
-stored energy), split into points in tension (fracture) and in compression (friction, pore
-collapse).
+Energy per converged step: solvers/energy.py.
 """
 
 from __future__ import annotations
@@ -48,7 +45,8 @@ from .controls import (
     dissipation_control,
     indirect_control,
 )
-from .newton import NewtonSettings, newton_step
+from .energy import Energy, account, elastic_energy
+from .newton import NewtonSettings, linearly_implicit_step, newton_step
 from .static import System, respond, solve_free
 
 CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
@@ -75,9 +73,10 @@ class PathSettings:
     max_new_cracks: float = 0.005          # fraction of points (>= 2) newly softening a step
     newton: NewtonSettings = field(default_factory=NewtonSettings)
     fallback: bool = True                  # retry a failed full-Newton step with secants
-    explicit_tolerance: float = 0.01       # explicit softening: residual left / peak force
+    explicit_tolerance: float = 0.005      # explicit softening: residual left / peak force
     relaxation_steps: int = 0              # > 0: where the control fails, relax (see above)
     relaxation_viscosity: float = 0.1      # x C (facet stiffness) per step's strain increment
+    extrapolate: bool = True               # explicit softening: held maxima extrapolated
 
 
 @dataclass
@@ -118,20 +117,6 @@ class PathResult:
         return max((r.force for r in self.records), default=0.0)
 
 
-@dataclass
-class _Energy:
-    """Running energy sums; per-point arrays are this rank's points."""
-
-    n: int
-    external: float = 0.0
-    internal: float = 0.0
-    viscous: float = 0.0      # work of the relaxation's damping (all ranks)
-
-    def __post_init__(self):
-        self.tension = np.zeros(self.n)
-        self.compression = np.zeros(self.n)
-
-
 def follow_path(system: System, settings: PathSettings, height: float, width: float,
                 gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
                 on_step: Callable | None = None) -> PathResult:
@@ -154,7 +139,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     const = TensionConstants(model.const.sigma_t[system.points], model.const.H_t[system.points])
     damage_old = np.zeros(len(system.points))
     crack_limit = max(2.0, settings.max_new_cracks * model.kin.n_points)
-    energy = _Energy(len(system.points))
+    energy = Energy(len(system.points))
     records: list[StepRecord] = []
     failures: list[tuple[int, str]] = []
 
@@ -183,11 +168,16 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     loose_steps = 0
     unloading_steps = 0
     explicit = settings.newton.softening == "explicit"
+    # the dissipation controls prescribe the history's growth themselves: not extrapolated
+    extrapolate = settings.extrapolate and not settings.control.startswith("dissipation")
     strict = replace(settings.newton, tol_force_loose=settings.newton.tol_force)
     fallback = replace(settings.newton, newton="secant",
                        max_iterations=4 * settings.newton.max_iterations)
     stop = f"maximum number of steps ({settings.max_steps}) reached"
     viscosity, relaxed_steps = 0.0, 0         # viscosity > 0: relaxing
+    growth = None             # the last step's growth of the maxima, its length and control
+    loose_run = 0             # converged steps in a row accepted on the loose tolerance
+    out_of_balance_step = False               # relaxing: one step accepted unconverged
     while step < settings.max_steps:
         ctrl = control
         if viscosity > 0:
@@ -201,9 +191,18 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                 ctrl = "displacement"      # dissipation still blind: a displacement step
                 constraint = _constraint(ctrl, tau[ctrl], f_hat, gauge, q, lam, psi,
                                          prev_increment, free, settings.blind_ratio, system)
-        result = newton_step(system, q, lam, f_hat, constraint,
-                             strict if viscosity > 0 else settings.newton,
-                             max(force_floor, peak), viscosity)
+        crossing, out_of_balance_step = out_of_balance_step, False
+        if explicit:
+            ratio = (tau[ctrl] / growth[2] if extrapolate and growth is not None
+                     and ctrl == growth[3] and viscosity == 0 else 0.0)
+            system.held = _held_history(system.state, growth, ratio)
+        if crossing:
+            result = linearly_implicit_step(system, q, lam, f_hat, constraint, explicit,
+                                            viscosity)
+        else:
+            result = newton_step(system, q, lam, f_hat, constraint,
+                                 strict if viscosity > 0 else settings.newton,
+                                 max(force_floor, peak), viscosity)
         if (not result.converged and settings.newton.newton == "full" and settings.fallback
                 and viscosity == 0):
             # the same step again with secant iterations: slower, but they do not cycle
@@ -243,12 +242,17 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                 tau_accuracy = tau[ctrl] if accuracy_cuts == 0 else tau_accuracy
                 accuracy_cuts += 1
             asm.tangent(predictor_D)          # the same predictor for the retry
-            if viscosity > 0:        # a relaxation step failed: more damping
-                viscosity *= 4.0
-                if viscosity <= 1e4 * settings.relaxation_viscosity:
-                    continue
-                stop = f"step {step + 1}: relaxation failed (last: {reason})"
-                break
+            if viscosity > 0:        # a relaxation step failed: more damping, then a
+                if viscosity < 64.0 * settings.relaxation_viscosity:   # step across
+                    viscosity *= 4.0
+                elif not crossing:
+                    failures.append((step + 1, "relaxation: one linearly implicit step "
+                                               "accepted out of balance"))
+                    out_of_balance_step = True
+                else:
+                    stop = f"step {step + 1}: relaxation failed (last: {reason})"
+                    break
+                continue
             tau[ctrl] *= 0.5
             if cuts > settings.max_cuts or tau[ctrl] < settings.min_step * first[ctrl]:
                 if settings.relaxation_steps > 0 and step > 0:
@@ -268,22 +272,26 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             tau[ctrl] = tau_accuracy
         cuts = accuracy_cuts = 0
         loose_steps += int(result.loose)
+        loose_run = loose_run + 1 if result.loose and viscosity == 0 else 0
         dq = result.q - q
-        _account(energy, system, result, q, lam, f_old, f_hat, viscosity)
+        account(energy, system, result, q, lam, f_old, f_hat, viscosity)
         jump = viscosity > 0 or (peak > 0 and lam - result.lam > settings.jump_fraction * peak)
         if jump and viscosity == 0:
             failures.append((step, f"{ctrl}: the load dropped by "
                                    f"{(lam - result.lam) / peak:.0%} of the peak in one step"))
         q, lam, f_old = result.q, result.lam, result.f_int
+        growth = (result.state.eps_N_max - system.state.eps_N_max,
+                  result.state.eps_T_max - system.state.eps_T_max, tau.get(ctrl, 0.0), ctrl)
         system.state, damage_old = result.state, damage
         if explicit:        # the next step's predictor: the held law at the new history
+            system.held = _held_history(system.state, growth, float(extrapolate))
             predictor_D = respond(system, q, "consistent", True)[1].tangent
         elif result.tangent is not None:      # the matrix holds this tangent now
             predictor_D = result.tangent
         rec = StepRecord(step, lam, float(f_hat @ q),
                          float(report @ q) if report is not None else 0.0,
                          energy.external, energy.internal,
-                         asm.sum_over_ranks(_elastic_energy(system, system.state).sum()),
+                         asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
                          asm.sum_over_ranks(energy.tension.sum()),
                          asm.sum_over_ranks(energy.compression.sum()),
                          result.iterations, ctrl, tau.get(ctrl, 0.0), jump,
@@ -314,8 +322,16 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             elif relaxed_steps >= settings.relaxation_steps:
                 stop = f"step {step}: the relaxation did not settle in {relaxed_steps} steps"
                 break
-            else:                        # a step that converged: less damping, faster
-                viscosity = max(settings.relaxation_viscosity, viscosity / 2.0)
+            else:    # a step that converged: less damping, faster (a slow creep towards a
+                # distant equilibrium would otherwise take thousands of steps)
+                viscosity = max(1e-3 * settings.relaxation_viscosity, viscosity / 2.0)
+        elif loose_run >= 5 and settings.relaxation_steps > 0:
+            # steps that only reach the loose tolerance, one after another: the control
+            # creeps (measured: 1870 steps at 0.56 x peak, ending at 3e-7 mm, on a paper
+            # specimen); let it jump instead
+            failures.append((step, f"{ctrl}: {loose_run} steps in a row only reached the "
+                                   "loose tolerance; relaxing at a fixed platen displacement"))
+            viscosity, relaxed_steps, loose_run = settings.relaxation_viscosity, 0, 0
         # ---- the next step's control and length
         if ctrl == "relaxation":
             pass
@@ -326,7 +342,10 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             if settings.control == "arc_length" and settings.arc_length == "spherical":
                 psi = float(np.linalg.norm(dq_unit)) / max(abs(lam) / max(rec.displacement,
                                                                           1e-300), 1e-300)
-        elif result.iterations <= settings.easy_iterations:
+        elif (result.iterations <= settings.easy_iterations
+              and explicit_error <= settings.explicit_tolerance):
+            # (a step whose explicit residual is over the tolerance, unhelped by halving,
+            # does not grow: a tighter tolerance must not give longer steps)
             cap = (0.05 * max_secant if ctrl.startswith("dissipation")
                    else settings.max_growth * first[ctrl])
             tau[ctrl] = min(tau[ctrl] * settings.grow, cap)
@@ -374,6 +393,17 @@ def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio
     return ArcLength(tau, psi, float(fh @ fh), prev)
 
 
+def _held_history(state, growth, ratio: float):
+    """The history an explicit step holds: the committed maxima of eq (28), extrapolated by
+    ``ratio`` (this step's length / the last one's) times their growth in the last step, as
+    IMPL-EX does (Oliver, Huespe & Cante 2008): held constant, a softening point lags its
+    boundary by a whole step and the path overshoots by the first-order error."""
+    if growth is None or ratio <= 0.0:
+        return state
+    return replace(state, eps_N_max=state.eps_N_max + ratio * growth[0],
+                   eps_T_max=state.eps_T_max + ratio * growth[1])
+
+
 def _first_event(system: System, dq_unit, free, n_dofs) -> float:
     """Platen displacement (mm) at which the first facet reaches its strength, elastically:
     tension sigma / sigma_0(omega), compression |sigma_N| / sigma_c0, shear |sigma_T| / sigma_s.
@@ -394,29 +424,3 @@ def _first_event(system: System, dq_unit, free, n_dofs) -> float:
     r = float(np.max(ratio[inner], initial=0.0))
     r = -system.assembler.sum_over_ranks(-r, op="min")
     return (1.0 + 1e-9) / r if r > 0 else np.inf
-
-
-def _account(energy: _Energy, system: System, result, q, lam, f_old, f_hat,
-             viscosity: float = 0.0) -> None:
-    dq = result.q - q
-    external = 0.5 * (lam + result.lam) * float(f_hat @ dq)
-    internal = 0.5 * float((f_old + result.f_int) @ dq)
-    energy.external += external
-    energy.internal += internal
-    if viscosity > 0:       # what the facets did not take went into the damping
-        energy.viscous += external - internal
-    old, new = system.state, result.state
-    w = system.model.kin.weight[system.points]
-    work = w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)
-                      + (old.sigma_T + new.sigma_T) * (new.eps_T - old.eps_T))
-    d = work - (_elastic_energy(system, new) - _elastic_energy(system, old))
-    tension = new.eps_N > 0
-    energy.tension += np.where(tension, d, 0.0)
-    energy.compression += np.where(tension, 0.0, d)
-
-
-def _elastic_energy(system: System, state) -> np.ndarray:
-    p = system.model.params
-    w = system.model.kin.weight[system.points]
-    EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
-    return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))

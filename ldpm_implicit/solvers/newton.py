@@ -124,3 +124,29 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
     return StepResult(False, q0, lam0, settings.max_iterations, residuals,
                       reason=f"no convergence in {settings.max_iterations} iterations "
                              f"(residual {residuals[-1]:.2e})")
+
+
+def linearly_implicit_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
+                           constraint: LinearConstraint, frozen: bool,
+                           viscosity: float) -> StepResult:
+    """One Newton iteration of the damped problem from q0, accepted whatever residual it
+    leaves: the linearly implicit Euler step of pseudo-transient continuation (Kelley & Keyes
+    1998). Where the facet law jumps (a slipped facet opening, eq 20 against 40), the damped
+    problem may have no root near q0 and Newton cycles; this step crosses the jump, and the
+    next damped step starts from the other side. The caller marks the step as out of balance."""
+    free = system.assembler.free
+    fh = f_hat[free]
+    f, _ = respond(system, q0, "consistent", frozen, viscosity)
+    r = f[free] - lam0 * fh
+    try:
+        dq_r = solve_free(system, -r)
+        dq_f = solve_free(system, fh)
+        zero = np.zeros(len(free))
+        dl = constraint.correction(zero, 0.0, dq_r, dq_f)
+    except (StepFailure, SolverError) as exc:
+        return StepResult(False, q0, lam0, 1, reason=f"linearly implicit step: {exc}")
+    q = q0.copy()
+    q[free] += dq_r + dl * dq_f
+    f, res = respond(system, q, "none", frozen, viscosity)
+    return StepResult(True, q, lam0 + dl, 1, [float(np.max(np.abs(r)))], res.state, f,
+                      loose=True)

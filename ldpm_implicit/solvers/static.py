@@ -14,12 +14,14 @@ from .linear import LinearSolver, SolverError, rigid_body_modes
 
 @dataclass
 class System:
-    """Model + assembler + linear solver. ``state`` is this rank's committed facet state."""
+    """Model + assembler + linear solver. ``state`` is this rank's committed facet state;
+    ``held``, if set, the history an explicit-softening step holds (respond)."""
 
     model: Model
     assembler: Assembler
     solver: LinearSolver
     state: FacetState
+    held: FacetState | None = None
 
     @property
     def points(self) -> np.ndarray:
@@ -54,14 +56,16 @@ def respond(system: System, q: np.ndarray, tangent: str = "consistent",
             frozen_history: bool = False, viscosity: float = 0.0
             ) -> tuple[np.ndarray, FacetResponse]:
     """Internal force (all DOFs, every rank) at q and this rank's facet response (trial);
-    frozen_history: the tensile maxima held at the committed state's (facet_response).
+    frozen_history: the tensile maxima held at the committed state's (facet_response), or at
+    ``system.held``'s (the committed state with extrapolated maxima).
 
     viscosity c > 0 adds a facet stress c C (e - e_n), C = diag(E0, alpha E0), e_n the
     committed strains, to the force and c C to the tangent, not to the response: the
     pseudo-time damping of the relaxation steps (driver.py)."""
     kin, pts = system.model.kin, system.points
     strains = kin.strains(q, pts)
-    res = evaluate(system.model, strains, system.state, pts, tangent, frozen_history)
+    history = system.held if frozen_history and system.held is not None else system.state
+    res = evaluate(system.model, strains, history, pts, tangent, frozen_history)
     sN, sT, D = res.sigma_N, res.sigma_T, res.tangent
     if viscosity > 0:
         p = system.model.params

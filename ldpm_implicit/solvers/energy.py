@@ -1,0 +1,55 @@
+"""Energy per converged step (N mm per mm thickness): external work
+sum 1/2 (P_n + P_n+1) d_delta, internal work sum_p w_p 1/2 (s_n + s_n+1) . d_eps, stored
+elastic energy sum_p w_p (s_N^2 / E_N + s_T^2 / (alpha E_0)) / 2, and the dissipation
+(internal work minus stored energy), split into points in tension (fracture) and in
+compression (friction, pore collapse); during relaxation the work the facets did not take
+went into the damping (viscous).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .static import System
+
+
+@dataclass
+class Energy:
+    """Running energy sums; per-point arrays are this rank's points."""
+
+    n: int
+    external: float = 0.0
+    internal: float = 0.0
+    viscous: float = 0.0      # work of the relaxation's damping (all ranks)
+
+    def __post_init__(self):
+        self.tension = np.zeros(self.n)
+        self.compression = np.zeros(self.n)
+
+
+def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
+             viscosity: float = 0.0) -> None:
+    dq = result.q - q
+    external = 0.5 * (lam + result.lam) * float(f_hat @ dq)
+    internal = 0.5 * float((f_old + result.f_int) @ dq)
+    energy.external += external
+    energy.internal += internal
+    if viscosity > 0:       # what the facets did not take went into the damping
+        energy.viscous += external - internal
+    old, new = system.state, result.state
+    w = system.model.kin.weight[system.points]
+    work = w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)
+                      + (old.sigma_T + new.sigma_T) * (new.eps_T - old.eps_T))
+    d = work - (elastic_energy(system, new) - elastic_energy(system, old))
+    tension = new.eps_N > 0
+    energy.tension += np.where(tension, d, 0.0)
+    energy.compression += np.where(tension, 0.0, d)
+
+
+def elastic_energy(system: System, state) -> np.ndarray:
+    p = system.model.params
+    w = system.model.kin.weight[system.points]
+    EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
+    return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))
