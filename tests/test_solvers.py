@@ -256,3 +256,22 @@ def test_explicit_softening_peak_converges_as_its_tolerance_is_halved():
     assert d2 < 0.5 * d1                            # at least first order
     assert d2 < 0.005 * peaks[2]
     assert steps[0] < steps[1] < steps[2]           # a tighter tolerance, shorter steps
+
+
+def test_loose_steps_in_a_row_hand_over_to_relaxation_and_back():
+    """A force tolerance no step can reach (1e-15) makes every step a loose one: after five
+    the control hands over to relaxation, whose damped Newton cannot converge either, so it
+    takes a linearly implicit step; in equilibrium again the control resumes, and the path
+    is still the closed form (no snap-back with n = 3)."""
+    chain, result = run_chain(3, "displacement", relaxation_steps=50, fallback=False,
+                              newton=NewtonSettings(tol_force=1e-15, tol_energy=0.0,
+                                                    max_iterations=4))
+    messages = [m for _, m in result.failures]
+    assert any("5 steps in a row only reached the loose tolerance" in m for m in messages)
+    assert any("linearly implicit step" in m for m in messages)
+    relaxed = [r for r in result.records if r.control == "relaxation"]
+    assert relaxed and all(r.jump for r in relaxed)
+    assert result.records[-1].control == "displacement"
+    assert "post-peak target" in result.stop_reason, result.stop_reason
+    err, F, d, k = closed_form_error(chain, result)
+    assert err < 0.01

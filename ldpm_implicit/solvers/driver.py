@@ -332,6 +332,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             failures.append((step, f"{ctrl}: {loose_run} steps in a row only reached the "
                                    "loose tolerance; relaxing at a fixed platen displacement"))
             viscosity, relaxed_steps, loose_run = settings.relaxation_viscosity, 0, 0
+            # loose steps do not grow the step: resume no shorter than the first step
+            tau[ctrl] = max(tau[ctrl], first[ctrl])
         # ---- the next step's control and length
         if ctrl == "relaxation":
             pass
