@@ -78,6 +78,8 @@ def run(scene, method, max_steps=400, time_limit=120.0):
     control = "arc_length" if method.startswith("arc_length") else method
     control = control.removesuffix("_explicit")
     softening = "explicit" if method.endswith("_explicit") else "implicit"
+    if softening == "explicit":      # its tolerance, not the step, sets its (short) steps
+        max_steps *= 4
     settings = PathSettings(control=control, max_steps=max_steps,
                             newton=NewtonSettings(softening=softening),
                             arc_length="spherical" if method.endswith("spherical")
