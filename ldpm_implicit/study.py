@@ -3,7 +3,8 @@
 The study file names the families (each a case file ``<cases>/<prefix><family>.toml``), the
 seeds, and the sections that override every family's case (``[overrides]``, e.g. loading and
 solver). Each specimen runs in DIR/<family>/seed_<k>/ exactly as ``ldpm run`` would; a specimen
-whose summary.json exists is not run again. Then DIR gets study.csv, mean_curves.png,
+whose summary.json exists is not run again unless its case changed (the old summary is kept
+as summary.previous.json). Then DIR gets study.csv, mean_curves.png,
 mesostructures.png and failure_patterns.png.
 """
 
@@ -98,7 +99,12 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
             data = _merge(base, study.overrides)
             data["seed"] = seed
             data["name"] = f"{fam}_seed{seed}"
-            (d / "case.toml").write_text(dump_toml(data) + "\n")
+            text = dump_toml(data) + "\n"
+            case, summary = d / "case.toml", d / "summary.json"
+            if summary.exists() and case.exists() and case.read_text() != text:
+                # the case changed since that run: run it again, keeping the old summary
+                summary.replace(d / "summary.previous.json")
+            case.write_text(text)
             jobs.append((fam, seed, d))
     return jobs
 

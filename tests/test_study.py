@@ -50,6 +50,21 @@ def test_study_resumes_without_solving(study, capsys):
     assert (out / "a" / "seed_1" / "summary.json").stat().st_mtime_ns == before
 
 
+def test_study_reruns_a_specimen_whose_case_changed(study, capsys):
+    """Resuming must not keep results of other settings: a changed override reruns them."""
+    out = study / "out2"
+    s = (study / "s.toml").read_text().replace('families = ["a", "b"]', 'families = ["a"]')
+    (study / "s2.toml").write_text(s)
+    assert main(["study", str(study / "s2.toml"), "-o", str(out)]) == 0
+    first = json.loads((out / "a" / "seed_1" / "summary.json").read_text())
+    (study / "s2.toml").write_text(s + "[overrides.solver]\nstop_post_peak = 0.5\n")
+    assert main(["study", str(study / "s2.toml"), "-o", str(out)]) == 0
+    assert "1 specimens run, 0 already done" in capsys.readouterr().out
+    again = json.loads((out / "a" / "seed_1" / "summary.json").read_text())
+    assert "50%" in again["stop_reason"] and "20%" in first["stop_reason"]
+    assert json.loads((out / "a" / "seed_1" / "summary.previous.json").read_text()) == first
+
+
 def test_unknown_family_is_a_clear_error(study, capsys):
     bad = study / "bad.toml"
     bad.write_text('families = ["a", "zebra"]\nseeds = [1]\nprefix = "fam_"\n'
