@@ -31,6 +31,7 @@ class Energy:
 
 def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
              viscosity: float = 0.0) -> None:
+    """Add a converged step from (q, lam, f_old, system.state) to ``result`` to the sums."""
     dq = result.q - q
     external = 0.5 * (lam + result.lam) * float(f_hat @ dq)
     internal = 0.5 * float((f_old + result.f_int) @ dq)
@@ -49,6 +50,7 @@ def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
 
 
 def elastic_energy(system: System, state) -> np.ndarray:
+    """Stored energy per point (N mm per mm thickness) of ``state``."""
     p = system.model.params
     w = system.model.kin.weight[system.points]
     EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
