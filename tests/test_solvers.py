@@ -275,3 +275,11 @@ def test_loose_steps_in_a_row_hand_over_to_relaxation_and_back():
     assert "post-peak target" in result.stop_reason, result.stop_reason
     err, F, d, k = closed_form_error(chain, result)
     assert err < 0.01
+
+
+def test_wall_time_limit_is_checked_before_each_attempt():
+    """A limit already passed when the first attempt would start (the set-up's elastic
+    solves take longer than 1 ns): the run stops before it and says why."""
+    chain, result = run_chain(20, "indirect", max_wall_time=1e-9)
+    assert "wall-time limit" in result.stop_reason
+    assert result.records == [] and result.iterations == 0

@@ -179,6 +179,11 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     loose_run = 0             # converged steps in a row accepted on the loose tolerance
     out_of_balance_step = False               # relaxing: one step accepted unconverged
     while step < settings.max_steps:
+        # checked before every attempt, failed ones too (a run of cuts and damped retries
+        # took 45 s past a 150 s cap)
+        if time.perf_counter() - t_start > settings.max_wall_time:
+            stop = f"wall-time limit {settings.max_wall_time:g} s reached"
+            break
         ctrl = control
         if viscosity > 0:
             ctrl, constraint = "relaxation", displacement_control(f_hat[free], 0.0)
@@ -362,9 +367,6 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             break
         if abs(rec.displacement) / height >= settings.max_axial_strain:
             stop = f"maximum axial strain {settings.max_axial_strain} reached"
-            break
-        if time.perf_counter() - t_start > settings.max_wall_time:
-            stop = f"wall-time limit {settings.max_wall_time:g} s reached"
             break
     return PathResult(records, stop, failures, iterations, factorizations,
                       time.perf_counter() - t_start, q, loose_steps)
