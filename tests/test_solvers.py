@@ -46,16 +46,17 @@ def test_chain_snap_back_follows_the_closed_form(control):
 
 @pytest.mark.parametrize("control", ["indirect", "dissipation"])
 def test_explicit_softening_follows_the_snap_back_within_its_tolerance(control):
-    """The held tensile history lags the softening by one step; with the residual it may
-    leave capped at 1 % of the peak force the path stays within 2.5 % of the closed form
-    (measured 1.95 % indirect, 1.80 % dissipation), and every step converges in a few
-    iterations (measured <= 4), which is the point of the scheme."""
+    """The held tensile history lags the softening (by less once extrapolated); with the
+    residual it may leave capped at 0.5 % of the peak force (the default) the path stays
+    within 1.5 % of the closed form (measured 1.00 % indirect, extrapolated; 1.04 %
+    dissipation, held constant), and every step converges in a few iterations (measured
+    <= 4), which is the point of the scheme."""
     chain, result = run_chain(20, control,
                               newton=NewtonSettings(softening="explicit"))
     err, F, d, k = closed_form_error(chain, result)
     assert "post-peak target" in result.stop_reason, result.stop_reason
     assert d[k:].min() < 0.7 * d[k]
-    assert err < 0.025
+    assert err < 0.015
     assert max(r.iterations for r in result.records) <= 8
     assert result.loose_steps == 0
 
