@@ -170,15 +170,15 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     # a switch of the stress, so with the history held it is decided on the committed strain
     threshold = p.k_t * (eps_max - sbt / p.E0)
     was_open = old.eps_N > 0.0
+    e_committed = np.sqrt(old.eps_N**2 + a * old.eps_T**2)
     if frozen:     # (a point opening from compression: on its current strain, as below)
-        e_committed = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), eps)
-        closed = e_committed <= threshold
+        closed = np.where(was_open, e_committed, eps) <= threshold
     else:
         closed = eps <= threshold
     sbt = np.where(closed, 0.0, sbt)
     # incremental elastic predictor in the effective stress (from zero after compression)
     s_old = np.where(was_open, np.sqrt(old.sigma_N**2 + old.sigma_T**2 / a), 0.0)
-    e_old = np.where(was_open, np.sqrt(old.eps_N**2 + a * old.eps_T**2), 0.0)
+    e_old = np.where(was_open, e_committed, 0.0)
     # opening from a closed state: continue from the shear the friction law gives at
     # eps_N = 0 (|sigma_T| <= sigma_s), so sigma_T is continuous across eps_N = 0
     d_start = np.zeros(eN.shape)      # d (s_old - E0 e_old) / d eps_T of that start
