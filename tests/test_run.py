@@ -23,13 +23,18 @@ platens = "bonded"
 """
 
 
-@pytest.fixture(scope="module")
-def tension_run(tmp_path_factory):
+def _run_case(tmp_path_factory, text: str):
+    """``ldpm run`` on a case file with ``text``; returns its output directory."""
     out = tmp_path_factory.mktemp("run")
-    case = out / "t.toml"
-    case.write_text(CASE)
+    case = out / "case.toml"
+    case.write_text(text)
     assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
     return out / "o"
+
+
+@pytest.fixture(scope="module")
+def tension_run(tmp_path_factory):
+    return _run_case(tmp_path_factory, CASE)
 
 
 def test_tension_curve_rises_peaks_and_falls(tension_run):
@@ -71,11 +76,7 @@ stop_post_peak = 0.5
 
 @pytest.fixture(scope="module")
 def compression_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("run_c")
-    case = out / "c.toml"
-    case.write_text(COMPRESSION)
-    assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
-    return out / "o"
+    return _run_case(tmp_path_factory, COMPRESSION)
 
 
 def test_compression_to_post_peak_end_to_end(compression_run):
