@@ -168,6 +168,25 @@ def test_friction_bounded_and_reached(sigma_N):
     assert np.isclose(sbs[-1], expected - P.mu_inf * sigma_N)
 
 
+@pytest.mark.parametrize("frozen", [False, True])
+def test_stress_continuous_across_zero_normal_strain(frozen):
+    """Points with a random history, then eps_N just off 0 (most closed, half of them with
+    their shear reversed so friction has slipped back), strained to -1e-12 and +1e-12: no
+    stress jumps. On the total eps_T the tensile law (20) would flip sigma_T of the points
+    whose shear stress opposes their shear strain, by up to 2 sigma_s."""
+    n = 4000
+    c, state, (eN, eT, eV), rng = random_states(P, n, seed=5)
+    eT = eT - rng.uniform(0.0, 2.0, n) * eT
+    near = 1e-7 * rng.uniform(-1.0, 0.25, n)
+    state = facet_response(P, c, near, eT, 0.1 * eN, state, tangent="none").state
+    assert np.sum(state.sigma_T * np.sign(state.eps_T) < -1.0) > 100     # opposed, > 1 MPa
+    zero = np.zeros(n)
+    r = [facet_response(P, c, np.full(n, d), eT, zero, state, tangent="none",
+                        frozen_history=frozen) for d in (-1e-12, 1e-12)]
+    assert np.max(np.abs(r[1].sigma_T - r[0].sigma_T)) < 1e-6        # MPa; E0 x 2e-12 = 6e-8
+    assert np.max(np.abs(r[1].sigma_N - r[0].sigma_N)) < 1e-6
+
+
 def _fd_tangent(c, E, state, h, frozen=False):
     fd = np.zeros((len(E[0]), 2, 3))
     for j in range(3):

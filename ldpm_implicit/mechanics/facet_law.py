@@ -9,6 +9,10 @@ Choices where the paper is silent (docs/theory.md, "Facet law"):
 - the history is incremental from the last converged step; a point whose last step was in
   tension enters compression from sigma_N = 0 at eps_N = 0 (and vice versa), so a large step
   across eps_N = 0 does not carry an open crack's strain into a compressive stress;
+- the tensile law (17)-(20), (28) acts on the shear strain less the slip eps_T_slip left by
+  the last step in compression, so sigma_T keeps its size *and sign* across eps_N = 0 (on
+  the total eps_T a facet that slipped back under friction would flip its shear stress when
+  it opens: a jump of the law that Newton cannot converge through);
 - r_DV = eps_D / min(eps_V, -g), g = 1e-2 eps_c0: a compressed facet in a dilating volume counts
   as deviatoric (soft) instead of dividing by eps_V ~ 0 (eq 38 guard).
 """
@@ -29,7 +33,10 @@ class FacetState:
     """History of each computational point at the last converged step (all arrays, length n).
 
     eps_N, eps_T: strains; sigma_N, sigma_T: stresses (MPa); eps_N_max, eps_T_max: history
-    maxima of eps_N and |eps_T| (eq 28); yielded: compressive yield reached (selects E_d).
+    maxima of eps_N and |eps_T - eps_T_slip| (eq 28); yielded: compressive yield reached
+    (selects E_d); eps_T_slip: inelastic shear strain eps_T - sigma_T/(alpha E0) at the last
+    step in compression (the friction slip of eq 40-41, with any shear a crack had lost),
+    the origin of the shear strain the tensile law sees.
     """
 
     eps_N: np.ndarray
@@ -39,11 +46,13 @@ class FacetState:
     eps_N_max: np.ndarray
     eps_T_max: np.ndarray
     yielded: np.ndarray
+    eps_T_slip: np.ndarray
 
     @classmethod
     def virgin(cls, n: int) -> FacetState:
         z = np.zeros(n)
-        return cls(z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(n, bool))
+        return cls(z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), np.zeros(n, bool),
+                   z.copy())
 
     def take(self, index) -> FacetState:
         return FacetState(*(getattr(self, f.name)[index] for f in fields(self)))
@@ -97,21 +106,23 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
 
     sN, sT = np.zeros(n), np.zeros(n)
     eN_max, eT_max, yielded = old.eps_N_max.copy(), old.eps_T_max.copy(), old.yielded.copy()
+    slip = old.eps_T_slip.copy()
     ten = eps_N > 0.0
     it, ic = np.flatnonzero(ten), np.flatnonzero(~ten)
     if it.size:
         res = _tension(p, const.sigma_t[it], const.H_t[it], eps_N[it], eps_T[it],
                        old.take(it), tangent, frozen_history)
-        sN[it], sT[it], eN_max[it], eT_max[it] = res[:4]
+        sN[it], sT[it], eN_max[it], eT_max[it], slip[it] = res[:5]
         if want:
-            D[it, :, :2] = res[4]
+            D[it, :, :2] = res[5]
     if ic.size:
         res = _compression(p, const.sigma_t[ic], const.H_t[ic], eps_N[ic], eps_T[ic],
-                           eps_V[ic], old.take(ic), tangent)
+                           eps_V[ic], old.take(ic), tangent, frozen_history)
         sN[ic], sT[ic], yielded[ic] = res[:3]
+        slip[ic] = eps_T[ic] - sT[ic] / (p.alpha * p.E0)
         if want:
             D[ic] = res[3]
-    state = FacetState(eps_N.copy(), eps_T.copy(), sN, sT, eN_max, eT_max, yielded)
+    state = FacetState(eps_N.copy(), eps_T.copy(), sN, sT, eN_max, eT_max, yielded, slip)
     return FacetResponse(sN, sT, D, state)
 
 
@@ -154,8 +165,17 @@ def tensile_boundary(p: FacetParams, sigma_t, H_t, omega, eps_max):
     return sbt, np.where(over >= 0.0, -H * g, 0.0), ds0 * g + s0 * dg
 
 
-def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = False):
+def _tension(p, sigma_t, H_t, eN, eT_total, old: FacetState, tangent, frozen: bool = False):
     a = p.alpha
+    was_open = old.eps_N > 0.0
+    # the shear strain the law sees runs from the slip of the last step in compression; a
+    # point opening in this step first slips as friction at eps_N = 0 allows
+    # (|sigma_T| <= sigma_s), so it starts on the elastic line with the shear it carried
+    t_raw = old.sigma_T + a * p.E0 * (eT_total - old.eps_T)
+    t0 = np.clip(t_raw, -p.sigma_s, p.sigma_s)
+    slip = np.where(was_open, old.eps_T_slip, eT_total - t0 / (a * p.E0))
+    dslip_free = was_open | (np.abs(t_raw) < p.sigma_s)     # d eT / d eT_total = 1, else 0
+    eT = eT_total - slip
     eps = np.sqrt(eN * eN + a * eT * eT)                                   # (17)
     aT = np.abs(eT)
     omega = np.arctan2(eN, np.sqrt(a) * aT)                                 # (18)
@@ -167,28 +187,19 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     eps_max = np.sqrt(eN_max**2 + a * eT_max**2)
     sbt, dsbt_dmax, dsbt_dw = tensile_boundary(p, sigma_t, H_t, omega, eps_max)
     # k_t rule: once unloaded below k_t times the inelastic strain the boundary vanishes;
-    # a switch of the stress, so with the history held it is decided on the committed strain
+    # a switch of the stress, so with the history held it is decided on the committed
+    # strain, and a point opening in the step keeps its boundary until committed (at
+    # eps_N = 0+ the boundary, sigma_s in shear, continues the friction law's)
     threshold = p.k_t * (eps_max - sbt / p.E0)
-    was_open = old.eps_N > 0.0
-    e_committed = np.sqrt(old.eps_N**2 + a * old.eps_T**2)
-    if frozen:     # (a point opening from compression: on its current strain, as below)
-        closed = np.where(was_open, e_committed, eps) <= threshold
+    e_committed = np.sqrt(old.eps_N**2 + a * (old.eps_T - old.eps_T_slip) ** 2)
+    if frozen:
+        closed = was_open & (e_committed <= threshold)
     else:
         closed = eps <= threshold
     sbt = np.where(closed, 0.0, sbt)
     # incremental elastic predictor in the effective stress (from zero after compression)
     s_old = np.where(was_open, np.sqrt(old.sigma_N**2 + old.sigma_T**2 / a), 0.0)
     e_old = np.where(was_open, e_committed, 0.0)
-    # opening from a closed state: continue from the shear the friction law gives at
-    # eps_N = 0 (|sigma_T| <= sigma_s), so sigma_T is continuous across eps_N = 0
-    d_start = np.zeros(eN.shape)      # d (s_old - E0 e_old) / d eps_T of that start
-    if not np.all(was_open):
-        t_raw = old.sigma_T + a * p.E0 * (eT - old.eps_T)
-        t0 = np.clip(t_raw, -p.sigma_s, p.sigma_s)
-        s_old = np.where(was_open, s_old, np.abs(t0) / np.sqrt(a))
-        e_old = np.where(was_open, e_old, np.sqrt(a) * aT)
-        d_start = np.where(was_open, 0.0, np.sqrt(a) * p.E0 * (
-            np.sign(t0) * (np.abs(t_raw) < p.sigma_s) - np.sign(eT)))
     trial = s_old + p.E0 * (eps - e_old)
     on_boundary = trial >= sbt      # at the boundary itself: the loading (softening) slope
     sigma = np.minimum(sbt, np.maximum(0.0, trial))                         # (26)
@@ -206,12 +217,12 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     ratio = np.where(unstrained, p.E0, sigma / safe)
     sN, sT = ratio * eN, ratio * a * eT                                     # (19), (20)
     if tangent == "none":
-        return sN, sT, eN_max, eT_max, None
+        return sN, sT, eN_max, eT_max, slip, None
     n = eN.size
     D = np.zeros((n, 2, 2))
     if tangent == "secant":
         D[:, 0, 0], D[:, 1, 1] = ratio, a * ratio
-        return sN, sT, eN_max, eT_max, D
+        return sN, sT, eN_max, eT_max, slip, D
     de = np.stack([eN / safe, a * eT / safe], axis=-1)                      # d eps / d e_i
     # d omega / d e_i
     r2 = np.where(unstrained, 1.0, eps * eps)
@@ -225,7 +236,6 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
         dsbt_dmax[:, None] * dmax + dsbt_dw[:, None] * dw)
     elastic_branch = (trial > 0.0) & ~on_boundary
     elastic_slope = p.E0 * de
-    elastic_slope[:, 1] += d_start
     if frozen:
         dk = np.where(capped[:, None], 0.0, d_bound / em_held[:, None])
         d_bound = (d_bound * (1.0 - k / p.E0)[:, None] + (k / p.E0)[:, None] * elastic_slope
@@ -239,7 +249,8 @@ def _tension(p, sigma_t, H_t, eN, eT, old: FacetState, tangent, frozen: bool = F
     D[:, 1, 1] += a * ratio
     D -= ratio[:, None, None] * direction[:, :, None] * de[:, None, :]
     D[unstrained] = np.diag([p.E0, a * p.E0])
-    return sN, sT, eN_max, eT_max, D
+    D[:, :, 1] *= dslip_free[:, None]
+    return sN, sT, eN_max, eT_max, slip, D
 
 
 def tensile_damage(p: FacetParams, const: TensionConstants, state: FacetState) -> np.ndarray:
@@ -293,7 +304,8 @@ def shear_boundary(p: FacetParams, sigma_N):
     return sbs, -(p.mu_0 - p.mu_inf) * e - p.mu_inf
 
 
-def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent):
+def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent,
+                 frozen: bool = False):
     sbc, dbc_dN, dbc_dV = compressive_boundary(p, eN, eV)
     was_closed = old.eps_N <= 0.0
     E = np.where(old.yielded, p.Ed_ratio * p.E0, p.E0)
@@ -312,10 +324,10 @@ def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent):
         sub = old.take(opened)
         t = _tension(p, sigma_t[opened], H_t[opened], np.zeros(int(opened.sum())),
                      eT[opened], sub,
-                     "consistent" if tangent != "none" else "none")
+                     "consistent" if tangent != "none" else "none", frozen)
         trial_T[opened] = t[1]
         if tangent != "none":
-            dtrial[opened] = t[4][:, 1, 1]
+            dtrial[opened] = t[5][:, 1, 1]
     sbs, dbs = shear_boundary(p, sN)
     sbs = np.maximum(sbs, 0.0)
     sliding = np.abs(trial_T) > sbs

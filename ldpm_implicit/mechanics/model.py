@@ -10,7 +10,7 @@ The lateral faces are free.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -60,8 +60,6 @@ def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = 
 
 def force_controlled(model: Model) -> Model:
     """The same model with the top platen's v free, to be loaded by a platen force."""
-    from dataclasses import replace
-
     return replace(model, prescribed=model.prescribed[model.prescribed != model.top_v_dof])
 
 
@@ -100,8 +98,7 @@ def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
         D[:, 1, 1] += TANGENT_FLOOR * p.alpha * p.E0
     state_out = res.state
     if np.any(plat) or np.any(free):
-        state_out = FacetState(res.state.eps_N, res.state.eps_T, sN, sT, res.state.eps_N_max,
-                               res.state.eps_T_max, res.state.yielded)
+        state_out = replace(res.state, sigma_N=sN, sigma_T=sT)
     return FacetResponse(sN, sT, D, state_out)
 
 
