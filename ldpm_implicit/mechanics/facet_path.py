@@ -11,8 +11,8 @@ from .facet_law import FacetState, facet_response, tension_constants
 from .params import FacetParams
 
 PATH_HEADER = ("eps_N", "eps_T", "eps_V")
-OUT_COLUMNS = PATH_HEADER + ("sigma_N", "sigma_T", "eps_N_max", "eps_T_max", "yielded",
-                             "work_density")
+OUT_COLUMNS = PATH_HEADER + ("sigma_N", "sigma_T", "eps_N_max", "eps_T_max", "eps_T_slip",
+                             "yielded", "work_density")
 
 
 def drive(p: FacetParams, length: float, path: np.ndarray) -> dict[str, np.ndarray]:
@@ -33,6 +33,7 @@ def drive(p: FacetParams, length: float, path: np.ndarray) -> dict[str, np.ndarr
         state = r.state
         out["sigma_N"][k], out["sigma_T"][k] = r.sigma_N[0], r.sigma_T[0]
         out["eps_N_max"][k], out["eps_T_max"][k] = state.eps_N_max[0], state.eps_T_max[0]
+        out["eps_T_slip"][k] = state.eps_T_slip[0]
         out["yielded"][k] = float(state.yielded[0])
     for j, name in enumerate(PATH_HEADER):
         out[name] = path[:, j].copy()
