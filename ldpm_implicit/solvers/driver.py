@@ -8,7 +8,8 @@ step length = what the initial displacement step would have been in their unit);
 constraint is blind (tangent and secant still alike), a step is taken in displacement control.
 
 The facet state is committed only at converged steps. Step length: x ``grow`` after a step of
-at most ``easy_iterations`` iterations, halved after a failed attempt (at most ``max_cuts`` in a
+at most ``easy_iterations`` iterations (2 x that while the step is shorter than the control's
+first step), halved after a failed attempt (at most ``max_cuts`` in a
 row, never below ``min_step`` x the control's first step), and a step in which more than
 ``max_new_cracks`` of the points start to soften is cut too. With explicit softening
 (NewtonSettings.softening) the step is solved with the tensile history held (extrapolated
@@ -349,10 +350,14 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             if settings.control == "arc_length" and settings.arc_length == "spherical":
                 psi = float(np.linalg.norm(dq_unit)) / max(abs(lam) / max(rec.displacement,
                                                                           1e-300), 1e-300)
-        elif (result.iterations <= settings.easy_iterations
+        elif (result.iterations <= settings.easy_iterations * (
+                2 if tau.get(ctrl, 0.0) < first[ctrl] else 1)
               and explicit_error <= settings.explicit_tolerance):
             # (a step whose explicit residual is over the tolerance, unhelped by halving,
-            # does not grow: a tighter tolerance must not give longer steps)
+            # does not grow: a tighter tolerance must not give longer steps). Below the
+            # first step the iterations are set by the law's switches, not by the step
+            # (9 a step at 1/36 of it, for 2700 steps, on a paper specimen's softening
+            # plateau): a step cut there must be able to grow back
             cap = (0.05 * max_secant if ctrl.startswith("dissipation")
                    else settings.max_growth * first[ctrl])
             tau[ctrl] = min(tau[ctrl] * settings.grow, cap)
