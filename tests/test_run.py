@@ -107,8 +107,10 @@ def test_compression_to_post_peak_end_to_end(compression_run):
     last = [line.split('file="')[1].split('"')[0] for line in pvd.splitlines()
             if "file=" in line][-1]
     mesh = meshio.read(compression_run / last)
-    for field in ("crack_opening", "damage", "sigma_N", "sigma_T"):
+    for field in ("crack_opening", "damage", "sigma_N", "sigma_T", "slip"):
         assert field in mesh.cell_data
+    # facets slid under friction (measured 0.045 mm at the end of this run)
+    assert np.abs(mesh.cell_data["slip"][0]).max() > 0.01
 
 
 @pytest.mark.parametrize("text,field", [
@@ -136,7 +138,7 @@ def test_time_series_and_crack_map(tension_run):
              if "file=" in line]
     assert len(files) >= 3
     last = meshio.read(tension_run / files[-1])
-    for field in ("crack_opening", "damage", "sigma_N", "sigma_T"):
+    for field in ("crack_opening", "damage", "sigma_N", "sigma_T", "slip"):
         assert field in last.cell_data
     cells = meshio.read(tension_run / files[-1].replace("_facets", "_cells"))
     assert {"u", "v", "theta"} <= set(cells.cell_data)

@@ -24,7 +24,8 @@ def write_displacements_vtu(path: str | Path, lattice, q: np.ndarray) -> None:
 
 def facet_fields(model, lattice, state) -> dict[str, np.ndarray]:
     """Per computational point: crack opening w = l_ij <eps_N - sigma_N / E0> (mm, in tension:
-    the inelastic opening), tensile damage (0..1), sigma_N, sigma_T (MPa)."""
+    the inelastic opening), tensile damage (0..1), sigma_N, sigma_T (MPa) and the shear slip
+    l_ij eps_T_slip (mm: the inelastic shear displacement of the last step in compression)."""
     from ..mechanics.facet_law import tensile_damage
 
     p = model.params
@@ -32,7 +33,7 @@ def facet_fields(model, lattice, state) -> dict[str, np.ndarray]:
     opening = np.where(state.eps_N > 0, lij * np.maximum(state.eps_N - state.sigma_N / p.E0, 0),
                        0.0)
     return {"crack_opening": opening, "damage": tensile_damage(p, model.const, state),
-            "sigma_N": state.sigma_N, "sigma_T": state.sigma_T}
+            "sigma_N": state.sigma_N, "sigma_T": state.sigma_T, "slip": lij * state.eps_T_slip}
 
 
 def write_facet_fields_vtu(path: str | Path, lattice, fields: dict[str, np.ndarray]) -> None:
