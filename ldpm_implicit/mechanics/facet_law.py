@@ -118,10 +118,9 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
     if ic.size:
         res = _compression(p, const.sigma_t[ic], const.H_t[ic], eps_N[ic], eps_T[ic],
                            eps_V[ic], old.take(ic), tangent, frozen_history)
-        sN[ic], sT[ic], yielded[ic] = res[:3]
-        slip[ic] = eps_T[ic] - sT[ic] / (p.alpha * p.E0)
+        sN[ic], sT[ic], yielded[ic], slip[ic] = res[:4]
         if want:
-            D[ic] = res[3]
+            D[ic] = res[4]
     state = FacetState(eps_N.copy(), eps_T.copy(), sN, sT, eN_max, eT_max, yielded, slip)
     return FacetResponse(sN, sT, D, state)
 
@@ -332,13 +331,14 @@ def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent,
     sbs = np.maximum(sbs, 0.0)
     sliding = np.abs(trial_T) > sbs
     sT = np.where(sliding, np.sign(trial_T) * sbs, trial_T)
+    slip = eT - sT / ET          # the tensile law's shear origin once the point opens
     if tangent == "none":
-        return sN, sT, yielded, None
+        return sN, sT, yielded, slip, None
     n = eN.size
     D = np.zeros((n, 2, 3))
     if tangent == "secant":
         D[:, 0, 0], D[:, 1, 1] = E, ET
-        return sN, sT, yielded, D
+        return sN, sT, yielded, slip, D
     elastic_N = (trial_N <= 0.0) & ~crushed   # at eps_N = 0 from rest: elastic
     dN_de = np.where(crushed, dbc_dN, 0.0) * -1.0          # sigma_N = -sigma_bc
     dN_dv = np.where(crushed, dbc_dV, 0.0) * -1.0
@@ -348,4 +348,4 @@ def _compression(p, sigma_t, H_t, eN, eT, eV, old: FacetState, tangent,
     D[:, 1, 0] = np.where(sliding, slope * dN_de, 0.0)
     D[:, 1, 1] = np.where(sliding, 0.0, dtrial)
     D[:, 1, 2] = np.where(sliding, slope * dN_dv, 0.0)
-    return sN, sT, yielded, D
+    return sN, sT, yielded, slip, D
