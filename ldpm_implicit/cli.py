@@ -183,6 +183,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
     from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu, write_pvd
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import PathSettings, follow_path
+    from .solvers.implex import ImplexSettings
     from .solvers.newton import NewtonSettings
     from .solvers.static import make_system
 
@@ -202,7 +203,10 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             extrapolate=sc.extrapolate,
                             relaxation_steps=sc.relaxation_steps,
                             relaxation_viscosity=sc.relaxation_viscosity,
-                            newton=NewtonSettings(newton=sc.newton, softening=sc.softening))
+                            newton=NewtonSettings(newton=sc.newton, softening=sc.softening),
+                            scheme=sc.scheme,
+                            implex=ImplexSettings(tolerance=sc.implex_tolerance,
+                                                  target=sc.implex_target))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -245,6 +249,8 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             end=snap["last"][1])
     rows = curve_rows(res.records, lattice.height, lattice.width)
     summary = {"law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
+               "scheme": sc.scheme, "complete": res.complete,
+               "factorizations": res.factorizations,
                "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
                "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
                "steps": len(rows), "iterations": res.iterations,
@@ -256,7 +262,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
         save_curve_png(out / "curve.png", rows, f"{case.name} ({load.kind})")
         summary.update(curve_summary(rows, sc.stop_post_peak or 0.2))
     else:
-        summary.update({"peak_stress": float("nan"), "strain_at_peak": float("nan")})
+        summary.update({"peak_stress": None, "strain_at_peak": None, "complete": False})
     system.destroy()
     return summary
 

@@ -121,7 +121,10 @@ class SolverConfig:
     explicit_tolerance (residual the held history may leave, x the peak force) and
     extrapolate (the held maxima extrapolated from the last step's growth, IMPL-EX);
     relaxation_steps (0: off; else where the control gives up, at most this many damped
-    steps at a fixed platen displacement, reported as a jump) and relaxation_viscosity."""
+    steps at a fixed platen displacement, reported as a jump) and relaxation_viscosity;
+    scheme ("newton", or "implex": one linear solve per step, solvers/implex.py) with
+    implex_tolerance (the out-of-balance force a step may leave unmarked, x the peak force)
+    and implex_target (the step length aims at this one)."""
 
     petsc_options: dict = field(default_factory=dict)
     control: str = "dissipation"
@@ -137,6 +140,9 @@ class SolverConfig:
     extrapolate: bool = True
     relaxation_steps: int = 0
     relaxation_viscosity: float = 0.1
+    scheme: str = "newton"
+    implex_tolerance: float = 0.01
+    implex_target: float = 0.004
 
 
 @dataclass(frozen=True)
@@ -245,7 +251,16 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.get("extrapolate", bool, d.extrapolate),
         t.integer("relaxation_steps", d.relaxation_steps, lo=0, hi=10**5),
         t.number("relaxation_viscosity", d.relaxation_viscosity, lo=0.0, hi=100.0,
-                 lo_open=True))
+                 lo_open=True),
+        t.choice("scheme", ("newton", "implex"), d.scheme),
+        t.number("implex_tolerance", d.implex_tolerance, lo=0.0, hi=0.5, lo_open=True),
+        t.number("implex_target", d.implex_target, lo=0.0, hi=0.5, lo_open=True))
+    if cfg.implex_target > cfg.implex_tolerance:
+        raise CaseError(f"[solver] implex_target = {cfg.implex_target}: must be <= "
+                        f"implex_tolerance = {cfg.implex_tolerance}")
+    if cfg.scheme == "implex" and cfg.control not in ("displacement", "indirect"):
+        raise CaseError(f"[solver] control = {cfg.control!r}: scheme = 'implex' needs "
+                        "'displacement' or 'indirect'")
     t.finish()
     return cfg
 

@@ -7,19 +7,25 @@ from pathlib import Path
 import numpy as np
 
 CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
-                 "dissipated_energy", "external_work", "iterations", "control", "viscous_work")
+                 "dissipated_energy", "external_work", "iterations", "control", "viscous_work",
+                 "stored_energy", "kinetic_energy", "out_of_balance", "jump")
 CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = platen force / "
              "width (MPa), both positive in the loading direction (compression positive in a "
              "compression run); lateral_strain = lateral expansion / width; energies in "
              "N mm per mm thickness; viscous_work: damping of the relaxation steps "
-             "(control = relaxation, a jump), external_work = stored + dissipated + viscous")
+             "(control = relaxation, a jump); external_work = stored + dissipated + viscous "
+             "+ kinetic up to energy_residual (summary.json); out_of_balance: "
+             "||f_int - lambda f_hat||_inf of the full law at the accepted state / the peak "
+             "force so far; jump = 1: a step the scheme marks as out of balance or dynamic")
 
 
 def curve_rows(records, height: float, width: float) -> list[tuple]:
     """One row per converged step, after a row for the unloaded start (step 0)."""
-    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0)] if records else []
+    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0)] if records \
+        else []
     return start + [(r.step, r.displacement / height, r.force / width, r.gauge / width,
-                     r.dissipated, r.external_work, r.iterations, r.control, r.viscous)
+                     r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
+                     r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump))
                     for r in records]
 
 
@@ -28,7 +34,7 @@ def write_curve(path: str | Path, rows) -> None:
         fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
         for r in rows:
             fh.write(f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
-                     f"{r[6]},{r[7]},{r[8]:.8g}\n")
+                     f"{r[6]},{r[7]},{r[8]:.8g},{r[9]:.8g},{r[10]:.8g},{r[11]:.4g},{r[12]}\n")
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:
@@ -44,20 +50,37 @@ def read_curve(path: str | Path) -> dict[str, np.ndarray]:
 
 
 def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
-    """Peak, strain at peak, initial modulus and the work done up to the point where the
-    stress first falls to ``stop_fraction`` of the peak after it (or to the end)."""
+    """Peak, strain at peak, initial modulus, the work done up to the point where the stress
+    first falls to ``stop_fraction`` of the peak after it (or to the end), and how exact the
+    path is: the largest out-of-balance of the unmarked steps, the marked (jump) steps and
+    the energy residual (external - stored - dissipated - viscous - kinetic) / external.
+    ``peak_passed``: the stress fell to <= 98 % of the peak after it (a peak, not the last
+    step of a run that stopped while rising)."""
     strain = np.array([r[1] for r in rows])
     stress = np.array([r[2] for r in rows])
     work = np.array([r[5] for r in rows])
     k = int(np.argmax(stress))
     after = np.flatnonzero((np.arange(len(stress)) > k) & (stress <= stop_fraction * stress[k]))
     end = int(after[0]) if after.size else len(stress) - 1
+    steps = rows[1:]
+    oob = np.array([r[11] for r in steps], dtype=float)
+    jump = np.array([r[12] for r in steps], dtype=bool)
+    unmarked = oob[~jump & np.isfinite(oob)]
+    last = rows[-1]
+    external = last[5]
+    residual = (external - last[4] - last[8] - last[9] - last[10]) / external \
+        if external > 0 else 0.0
+    post = stress[k + 1:]
     return {"peak_stress": float(stress[k]), "strain_at_peak": float(strain[k]),
             # the first step is elastic (it ends at the first facet's strength)
             "E_apparent": float(stress[1] / strain[1]) if len(strain) > 1 and strain[1]
-            else float("nan"),
+            else None,
             "energy_to_20pct_post_peak": float(work[end]),
-            "reached_20pct_post_peak": bool(after.size)}
+            "reached_20pct_post_peak": bool(after.size),
+            "peak_passed": bool(post.size and post.min() <= 0.98 * stress[k]),
+            "max_out_of_balance": float(unmarked.max()) if unmarked.size else None,
+            "jump_steps": int(jump.sum()),
+            "energy_residual": float(residual)}
 
 
 def save_curve_png(path: str | Path, rows, title: str = "") -> None:

@@ -47,6 +47,7 @@ from .controls import (
     indirect_control,
 )
 from .energy import Energy, account, elastic_energy
+from .implex import ImplexSettings
 from .newton import NewtonSettings, linearly_implicit_step, newton_step
 from .static import System, respond, solve_free
 
@@ -78,6 +79,8 @@ class PathSettings:
     relaxation_steps: int = 0              # > 0: where the control fails, relax (see above)
     relaxation_viscosity: float = 0.1      # x C (facet stiffness) per step's strain increment
     extrapolate: bool = True               # explicit softening: held maxima extrapolated
+    scheme: str = "newton"                 # or "implex" (solvers/implex.py)
+    implex: ImplexSettings = field(default_factory=ImplexSettings)
 
 
 @dataclass
@@ -96,6 +99,8 @@ class StepRecord:
     step_length: float
     jump: bool = False
     viscous: float = 0.0    # work of the relaxation's damping so far (N mm per mm)
+    out_of_balance: float = float("nan")   # ||f_int - lambda f_hat||_inf / peak force
+    kinetic: float = 0.0    # kinetic energy (dynamic schemes), N mm per mm
 
     @property
     def dissipated(self) -> float:
@@ -112,6 +117,8 @@ class PathResult:
     wall_time_s: float
     q: np.ndarray
     loose_steps: int = 0       # steps accepted on the loose tolerance
+    complete: bool = True      # False: stopped by a safety limit (wall time) or a failure
+    evaluations: int = 0       # full-law evaluations (IMPL-EX)
 
     @property
     def peak_force(self) -> float:
@@ -125,6 +132,10 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
 
     gauge: DOF combination for indirect control; lateral: the gauge reported each step
     (default: the control gauge). on_step(record, q, state) runs after each converged step."""
+    if settings.scheme == "implex":
+        from .implex import implex_path
+
+        return implex_path(system, settings, height, width, gauge, lateral, on_step)
     if settings.control not in CONTROLS:
         raise ValueError(f"control = {settings.control!r}: must be one of {CONTROLS}")
     if settings.control == "indirect" and gauge is None:
@@ -179,11 +190,13 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     growth = None             # the last step's growth of the maxima, its length and control
     loose_run = 0             # converged steps in a row accepted on the loose tolerance
     out_of_balance_step = False               # relaxing: one step accepted unconverged
+    complete = True
     while step < settings.max_steps:
         # checked before every attempt, failed ones too (a run of cuts and damped retries
         # took 45 s past a 150 s cap)
         if time.perf_counter() - t_start > settings.max_wall_time:
-            stop = f"wall-time limit {settings.max_wall_time:g} s reached"
+            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
+            complete = False
             break
         ctrl = control
         if viscosity > 0:
@@ -257,6 +270,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                     out_of_balance_step = True
                 else:
                     stop = f"step {step + 1}: relaxation failed (last: {reason})"
+                    complete = False
                     break
                 continue
             tau[ctrl] *= 0.5
@@ -271,6 +285,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                     continue
                 stop = (f"step {step + 1}: {ctrl} failed {cuts} times in a row, step "
                         f"{tau[ctrl]:.3g} (last: {reason})")
+                complete = False
                 break
             continue
         step += 1
@@ -302,6 +317,10 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                          asm.sum_over_ranks(energy.compression.sum()),
                          result.iterations, ctrl, tau.get(ctrl, 0.0), jump,
                          energy.viscous)
+        # the full law's out-of-balance at the accepted state (damping forces excluded:
+        # relaxation steps are marked as jumps)
+        rec.out_of_balance = float(np.max(np.abs(result.f_int[free] - lam * f_hat[free]))) / max(
+            force_floor, peak, lam)
         records.append(rec)
         if on_step is not None:
             on_step(rec, q, system.state)
@@ -317,6 +336,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         if unloading_steps >= 3:
             failures.append((step, f"{ctrl}: wrong branch (elastic unloading)"))
             stop = f"step {step}: {ctrl} turned back onto elastic unloading (wrong branch)"
+            complete = False
             break
         peak = max(peak, lam)
         passed_peak = passed_peak or lam < 0.98 * peak
@@ -327,6 +347,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
                 viscosity = 0.0          # in equilibrium again: the control resumes
             elif relaxed_steps >= settings.relaxation_steps:
                 stop = f"step {step}: the relaxation did not settle in {relaxed_steps} steps"
+                complete = False
                 break
             else:    # a step that converged: less damping, faster (a slow creep towards a
                 # distant equilibrium would otherwise take thousands of steps)
@@ -374,7 +395,7 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             stop = f"maximum axial strain {settings.max_axial_strain} reached"
             break
     return PathResult(records, stop, failures, iterations, factorizations,
-                      time.perf_counter() - t_start, q, loose_steps)
+                      time.perf_counter() - t_start, q, loose_steps, complete)
 
 
 def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio, system,

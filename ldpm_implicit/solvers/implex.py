@@ -1,0 +1,272 @@
+"""IMPL-EX steps: one factorization and one linear solve per load step (Oliver, Huespe & Cante
+2008), every step checked against the full law.
+
+Within a step each computational point answers with a stress that is *linear* in its strains:
+
+    s~(e) = s_n + S_n (e - e_n) + r (Ds_n - S_n De_n),        r = this step / the last step,
+
+s_n, e_n the committed stresses and strains, Ds_n, De_n the last step's increments and S_n the
+secant stiffness of the committed state (positive semi-definite: facet_law's "secant"). The
+bracket is the last step's inelastic stress increment, the part the secant did not give; it
+is extrapolated, so a point that goes on as it did in the last step follows its law exactly,
+whatever S_n, and every internal variable (tensile maxima, compressive yield, friction slip,
+the k_t switch, the tension-compression switch) enters the step only through its last
+increment. The step's problem is linear: with the path constraint c . Dq = tau it is solved
+exactly by three back-substitutions of one factorization, and its solution is affine in tau,
+so a shorter step costs a law evaluation, not a solve.
+
+After the solve, the full law is evaluated at the new displacements from the committed state
+and committed (the "implicit" half). Its out-of-balance force ||f_int - lambda f_hat||_inf
+over the free DOFs, relative to the largest load so far, is the step's error: a step over
+``tolerance`` is shortened (to the length the error's second-order growth predicts) down to
+``min_step`` x the control's first step; a step still over it there is a jump of the law
+itself and is accepted *marked* (``jump``), never silently. The next step starts from the
+committed full-law forces, so an out-of-balance force is corrected, not carried.
+
+Controls: the first step in displacement control to the first facet's strength, then
+``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
+specimen, which grows monotonically through snap-backs).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..mechanics.facet_law import TensionConstants, tensile_boundary
+from ..mechanics.model import TANGENT_FLOOR, evaluate
+from .energy import Energy, account, elastic_energy
+from .linear import SolverError
+from .static import System, respond, solve_free
+
+
+@dataclass(frozen=True)
+class ImplexSettings:
+    """Step control of the IMPL-EX scheme (tolerances x the largest platen force so far)."""
+
+    tolerance: float = 0.01          # out-of-balance a step may leave (unmarked)
+    target: float = 0.004            # the step length aims at this out-of-balance
+    grow: float = 2.0                # at most x this per step
+    min_step: float = 0.05           # x the control's first step: below it, a jump
+    max_growth: float = 50.0         # step <= this x the control's first step
+    corrections: int = 8             # secant iterations where the shortest step is not enough
+    extrapolate: bool = True         # the last step's inelastic increment extrapolated
+
+
+def linear_law(system: System, q_star: np.ndarray):
+    """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
+    slope taken at the extrapolated strains e* of q_star: (s0 (p, 2), S (p, 2, 3)).
+
+    In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
+    friction). In tension, where e* lies on the tensile boundary, s~ is the secant
+    k* (e_N, alpha (e_T - slip)) with k* = sigma / eps at e*: IMPL-EX's extrapolated
+    damage, which keeps S positive through softening; inside it, the elastic stiffness."""
+    model, pts = system.model, system.points
+    p = model.params
+    a = p.alpha
+    eps = model.kin.strains(q_star, pts)
+    res = evaluate(model, eps, system.state, pts, "consistent")
+    S = res.tangent.copy()
+    st = res.state
+    const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
+    omega = np.arctan2(st.eps_N_max, np.sqrt(a) * st.eps_T_max)
+    eps_max = np.sqrt(st.eps_N_max**2 + a * st.eps_T_max**2)
+    sbt = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)[0]
+    eT = st.eps_T - st.eps_T_slip
+    s_eff = np.sqrt(st.sigma_N**2 + st.sigma_T**2 / a)
+    e_eff = np.sqrt(st.eps_N**2 + a * eT**2)
+    ten = ~model.platen_point[pts] & (st.eps_N > 0)
+    soft = ten & (sbt > 0) & (e_eff > 1e-14) & (s_eff >= (1 - 1e-6) * sbt)
+    inside = ten & ~soft
+    k = s_eff[soft] / e_eff[soft]
+    floor = TANGENT_FLOOR * p.E0
+    S[ten] = 0.0
+    S[soft, 0, 0] = k + floor
+    S[soft, 1, 1] = a * (k + floor)
+    # inside the boundary: the elastic stiffness of the effective-stress predictor (the
+    # consistent tangent of (19)-(20) turns indefinite as the direction omega changes)
+    S[inside, 0, 0] = p.E0
+    S[inside, 1, 1] = a * p.E0
+    # the linear law from the committed state: s~(e_n) = s_n, except on the softening
+    # boundary, where it is the secant k (e_N, alpha (e_T - slip)) through the origin
+    old = system.state
+    s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
+    s0[soft, 0] = k * old.eps_N[soft]
+    s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
+    return s0, S
+
+
+def implex_path(system: System, settings, height: float, width: float,
+                gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
+                on_step: Callable | None = None):
+    """Trace the load path with IMPL-EX steps; ``settings`` is a driver.PathSettings (its
+    ``implex`` field holds the step control). Returns a driver.PathResult."""
+    from .driver import PathResult, StepRecord, _first_event
+
+    ix: ImplexSettings = settings.implex
+    t_start = time.perf_counter()
+    model, asm = system.model, system.assembler
+    p, f_hat, free = model.params, model.load_direction, asm.free
+    fh = f_hat[free]
+    report = lateral if lateral is not None else gauge
+    npts = len(system.points)
+    q, lam = np.zeros(model.n_dofs), 0.0
+    f_n = np.zeros(model.n_dofs)
+    respond(system, q)
+    dq_unit = solve_free(system, fh)
+    dq_unit /= float(fh @ dq_unit)
+    control = settings.control
+    if control not in ("displacement", "indirect"):
+        raise ValueError(f"scheme = 'implex' needs control = 'displacement' or 'indirect', "
+                         f"not {control!r}")
+    if control == "indirect":
+        if gauge is None:
+            raise ValueError("indirect control needs a gauge")
+        if float(gauge[free] @ dq_unit) < 0:
+            gauge = -gauge
+    c_ctrl = fh if control == "displacement" else gauge[free]
+    tau0 = settings.initial_strain_step * height
+    first = tau0 * abs(float(c_ctrl @ dq_unit))      # the control's first step (its unit)
+    event = _first_event(system, dq_unit, free, model.n_dofs)
+    tau = min(event, settings.max_axial_strain * height) if np.isfinite(event) else tau0
+    c = fh
+    floor = 1e-3 * p.sigma_t * width
+    energy = Energy(npts)
+    records, failures = [], []
+    dq_last = np.zeros(model.n_dofs)
+    tau_last = 0.0                  # the last step's increment of the current control
+    peak, passed_peak = 0.0, False
+    factorizations = corrections = 0
+    step = 0
+    stop = f"maximum number of steps ({settings.max_steps}) reached"
+    complete = True
+    while step < settings.max_steps:
+        if time.perf_counter() - t_start > settings.max_wall_time:
+            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
+            complete = False
+            break
+        state = system.state
+        scale = max(peak, floor)
+        min_tau = ix.min_step * (first if step > 0 else tau)
+        while True:
+            r = tau / tau_last if tau_last > 0 and ix.extrapolate else 0.0
+            q_star = q + r * dq_last
+            s0, S = linear_law(system, q_star)
+            asm.tangent(S)
+            factorizations += 1
+            # K Dq = (lam + Dl) f_hat - f~(q_n),  c . Dq = tau
+            f0 = asm.internal_force(s0[:, 0], s0[:, 1])
+            a0 = solve_free(system, lam * fh - f0[free])
+            b = solve_free(system, fh)
+            cb = float(c @ b)
+            if abs(cb) < 1e-300:
+                raise SolverError("implex: the control is blind to the load")
+            Dl = (tau - float(c @ a0)) / cb
+            Dq = a0 + Dl * b
+            q_new = q.copy()
+            q_new[free] += Dq
+            f_new, res = respond(system, q_new, "none")
+            lam_new = lam + Dl
+            err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
+                scale, abs(lam_new), floor)
+            if err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err):
+                break
+            # the out-of-balance grows about as tau^2 (first-order scheme, a smooth path)
+            tau = max(min_tau, tau * max(0.2, 0.9 * np.sqrt(ix.target / err)))
+        if err > ix.tolerance and np.isfinite(err):
+            # at the shortest step and still out of balance: a jump of the law; correct
+            # it with a few secant iterations on the full law (each one factorization)
+            q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
+                                                          err, c, ix, scale, floor)
+            factorizations += n
+            corrections += n
+        if not np.isfinite(err):
+            stop = f"step {step + 1}: the step's solution is not finite"
+            complete = False
+            break
+        jump = err > ix.tolerance
+        step += 1
+        if jump:
+            failures.append((step, f"implex: out of balance {err:.1%} of the peak force at "
+                                   "the shortest step (a jump of the law)"))
+        account(energy, system, _Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
+                f_hat)
+        dq_last = q_new - q
+        q, lam, f_n = q_new, lam_new, f_new
+        system.state = res.state
+        stored = asm.sum_over_ranks(elastic_energy(system, system.state).sum())
+        rec = StepRecord(step, lam, float(f_hat @ q),
+                         float(report @ q) if report is not None else 0.0,
+                         energy.external, energy.internal, stored,
+                         asm.sum_over_ranks(energy.tension.sum()),
+                         asm.sum_over_ranks(energy.compression.sum()),
+                         1, control if step > 1 else "displacement", tau, jump)
+        rec.out_of_balance = err
+        records.append(rec)
+        if on_step is not None:
+            on_step(rec, q, system.state)
+        peak = max(peak, lam)
+        passed_peak = passed_peak or lam < 0.98 * peak
+        tau_last = float(c @ Dq)
+        # next step: the control, and its length from this step's error
+        if step == 1:
+            c = c_ctrl
+            tau_last = float(c @ Dq)
+            tau = first
+        else:
+            factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+            tau = min(max(tau * factor, min_tau), ix.max_growth * first)
+        tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
+        if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
+            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
+            break
+        if abs(rec.displacement) / height >= settings.max_axial_strain:
+            stop = f"maximum axial strain {settings.max_axial_strain} reached"
+            break
+    out = PathResult(records, stop, failures, step, factorizations,
+                     time.perf_counter() - t_start, q)
+    out.complete = complete
+    out.iterations = step + corrections
+    return out
+
+
+def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
+    """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
+    constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
+    the best iterate, its error and the number of factorizations."""
+    asm = system.assembler
+    free, fh = asm.free, system.model.load_direction[asm.free]
+    best = (q, lam, f, res, err)
+    n = 0
+    for _ in range(ix.corrections):
+        _, S = linear_law(system, q)
+        asm.tangent(S)
+        n += 1
+        da = solve_free(system, lam * fh - f[free])
+        db = solve_free(system, fh)
+        dl = -float(c @ da) / float(c @ db)
+        q = q.copy()
+        q[free] += da + dl * db
+        lam = lam + dl
+        f, res = respond(system, q, "none")
+        err = float(np.max(np.abs(f[free] - lam * fh))) / max(scale, abs(lam), floor)
+        if not np.isfinite(err):
+            break
+        if err < best[4]:
+            best = (q, lam, f, res, err)
+        if err <= ix.tolerance:
+            break
+    return (*best, n)
+
+
+@dataclass
+class _Committed:
+    """What energy.account reads of a step."""
+
+    q: np.ndarray
+    lam: float
+    f_int: np.ndarray
+    state: object
