@@ -148,7 +148,6 @@ def implex_path(system: System, settings, height: float, width: float,
             stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
             complete = False
             break
-        state = system.state
         scale = max(peak, floor)
         min_tau = ix.min_step * (first if step > 0 else tau)
         while True:
