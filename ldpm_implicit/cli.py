@@ -183,6 +183,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
     from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu, write_pvd
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import PathSettings, follow_path
+    from .solvers.explicit_dynamics import DynamicsSettings, lumped_masses
     from .solvers.implex import ImplexSettings
     from .solvers.newton import NewtonSettings
     from .solvers.static import make_system
@@ -206,7 +207,9 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
                             newton=NewtonSettings(newton=sc.newton, softening=sc.softening),
                             scheme=sc.scheme,
                             implex=ImplexSettings(tolerance=sc.implex_tolerance,
-                                                  target=sc.implex_target))
+                                                  target=sc.implex_target),
+                            dynamics=DynamicsSettings(damping=sc.damping,
+                                                      periods_per_permil=sc.periods_per_permil))
     bar = None
     if progress:
         from tqdm import tqdm
@@ -215,7 +218,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
     series = out / "series"
     series.mkdir(parents=True, exist_ok=True)
     entries: list[tuple[float, str]] = []
-    snap = {"peak": (0.0, None, None), "last": (None, None)}
+    snap = {"peak": (-np.inf, None, None), "last": (None, None)}
 
     def on_step(rec, q, state):
         if bar is not None:
@@ -234,7 +237,8 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
 
     try:
         res = follow_path(system, settings, lattice.height, lattice.width, gauge=lateral,
-                          lateral=lateral, on_step=on_step)
+                          lateral=lateral, on_step=on_step,
+                          masses=lumped_masses(lattice, settings.dynamics.density))
     finally:
         if bar is not None:
             bar.close()

@@ -124,7 +124,9 @@ class SolverConfig:
     steps at a fixed platen displacement, reported as a jump) and relaxation_viscosity;
     scheme ("newton", or "implex": one linear solve per step, solvers/implex.py) with
     implex_tolerance (the out-of-balance force a step may leave unmarked, x the peak force)
-    and implex_target (the step length aims at this one)."""
+    and implex_target (the step length aims at this one), or "explicit_dynamics" (central
+    difference, solvers/explicit_dynamics.py) with damping (zeta at the first axial mode)
+    and periods_per_permil (axial periods per 1e-3 of platen strain: the loading rate)."""
 
     petsc_options: dict = field(default_factory=dict)
     control: str = "dissipation"
@@ -142,7 +144,9 @@ class SolverConfig:
     relaxation_viscosity: float = 0.1
     scheme: str = "newton"
     implex_tolerance: float = 0.01
-    implex_target: float = 0.004
+    implex_target: float = 0.002
+    damping: float = 0.01
+    periods_per_permil: float = 15.0
 
 
 @dataclass(frozen=True)
@@ -252,9 +256,11 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.integer("relaxation_steps", d.relaxation_steps, lo=0, hi=10**5),
         t.number("relaxation_viscosity", d.relaxation_viscosity, lo=0.0, hi=100.0,
                  lo_open=True),
-        t.choice("scheme", ("newton", "implex"), d.scheme),
+        t.choice("scheme", ("newton", "implex", "explicit_dynamics"), d.scheme),
         t.number("implex_tolerance", d.implex_tolerance, lo=0.0, hi=0.5, lo_open=True),
-        t.number("implex_target", d.implex_target, lo=0.0, hi=0.5, lo_open=True))
+        t.number("implex_target", d.implex_target, lo=0.0, hi=0.5, lo_open=True),
+        t.number("damping", d.damping, lo=0.0, hi=1.0),
+        t.number("periods_per_permil", d.periods_per_permil, lo=1.0, hi=1e4))
     if cfg.implex_target > cfg.implex_tolerance:
         raise CaseError(f"[solver] implex_target = {cfg.implex_target}: must be <= "
                         f"implex_tolerance = {cfg.implex_tolerance}")

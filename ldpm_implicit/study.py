@@ -153,22 +153,30 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         curves.setdefault(fam, []).append(read_curve(d / "curve.csv"))
         rows.append((fam, seed, s))
     with open(out / "study.csv", "w") as fh:
+        # peaks average only the specimens whose peak was passed (a run stopped while the
+        # load still rose has a last step, not a peak); complete: reached its target
         fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
-                 "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean\n")
+                 "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean,peak_passed,"
+                 "complete\n")
         for fam in study.families:
             ss = [s for f, _, s in rows if f == fam]
             if not ss:
                 continue
 
-            def col(k, ss=ss):
-                return np.array([x.get(k, np.nan) for x in ss], dtype=float)
+            passed = [x for x in ss if x.get("peak_passed", True)]
 
-            fh.write(f"{fam},{len(ss)},{np.mean(col('peak_stress')):.4g},"
-                     f"{np.std(col('peak_stress'), ddof=1) if len(ss) > 1 else 0:.3g},"
-                     f"{np.mean(col('strain_at_peak')):.4g},"
+            def col(k, ss=ss):
+                return np.array([np.nan if x.get(k) is None else x[k] for x in ss],
+                                dtype=float)
+
+            peaks = col("peak_stress", passed)
+            fh.write(f"{fam},{len(ss)},{np.mean(peaks) if passed else np.nan:.4g},"
+                     f"{np.std(peaks, ddof=1) if len(passed) > 1 else 0:.3g},"
+                     f"{np.mean(col('strain_at_peak', passed)) if passed else np.nan:.4g},"
                      f"{np.mean(col('energy_to_20pct_post_peak')):.4g},"
                      f"{int(sum(bool(x.get('reached_20pct_post_peak')) for x in ss))},"
-                     f"{np.mean(col('E_apparent')):.5g}\n")
+                     f"{np.mean(col('E_apparent')):.5g},{len(passed)},"
+                     f"{int(sum(bool(x.get('complete', True)) for x in ss))}\n")
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for fam, cs in curves.items():

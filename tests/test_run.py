@@ -63,6 +63,11 @@ def test_tension_energy_columns_balance(tension_run):
     # the end (crack open, specimen unloaded) most of the work is dissipated
     assert np.all(c["dissipated_energy"] <= c["external_work"] * (1 + 1e-6) + 1e-12)
     assert c["dissipated_energy"][-1] > 0.5 * c["external_work"][-1]
+    # Newton steps end in balance: the full law's residual within the loose tolerance
+    # (1e-3 of the peak force) at every step, and the summary reports the largest
+    s = json.loads((tension_run / "summary.json").read_text())
+    assert np.all(c["out_of_balance"] <= 1e-3) and s["max_out_of_balance"] <= 1e-3
+    assert s["complete"] and s["peak_passed"] and s["jump_steps"] == 0
 
 
 COMPRESSION = CASE.replace("height = 40.0", "height = 60.0") \

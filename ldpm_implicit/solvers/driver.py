@@ -47,6 +47,7 @@ from .controls import (
     indirect_control,
 )
 from .energy import Energy, account, elastic_energy
+from .explicit_dynamics import DynamicsSettings
 from .implex import ImplexSettings
 from .newton import NewtonSettings, linearly_implicit_step, newton_step
 from .static import System, respond, solve_free
@@ -79,8 +80,9 @@ class PathSettings:
     relaxation_steps: int = 0              # > 0: where the control fails, relax (see above)
     relaxation_viscosity: float = 0.1      # x C (facet stiffness) per step's strain increment
     extrapolate: bool = True               # explicit softening: held maxima extrapolated
-    scheme: str = "newton"                 # or "implex" (solvers/implex.py)
+    scheme: str = "newton"                 # "implex", "explicit_dynamics": their modules
     implex: ImplexSettings = field(default_factory=ImplexSettings)
+    dynamics: DynamicsSettings = field(default_factory=DynamicsSettings)
 
 
 @dataclass
@@ -127,11 +129,17 @@ class PathResult:
 
 def follow_path(system: System, settings: PathSettings, height: float, width: float,
                 gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                on_step: Callable | None = None) -> PathResult:
+                on_step: Callable | None = None, masses: np.ndarray | None = None
+                ) -> PathResult:
     """Trace the load path of ``system`` (top platen loaded by a force, see controls.py).
 
     gauge: DOF combination for indirect control; lateral: the gauge reported each step
-    (default: the control gauge). on_step(record, q, state) runs after each converged step."""
+    (default: the control gauge). on_step(record, q, state) runs after each converged step.
+    masses: lumped masses per DOF (explicit dynamics)."""
+    if settings.scheme == "explicit_dynamics":
+        from .explicit_dynamics import explicit_path
+
+        return explicit_path(system, settings, height, width, gauge, lateral, on_step, masses)
     if settings.scheme == "implex":
         from .implex import implex_path
 

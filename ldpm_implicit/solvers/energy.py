@@ -16,6 +16,17 @@ from .static import System
 
 
 @dataclass
+class Committed:
+    """What ``account`` reads of an accepted step: displacements, load, internal force and
+    the facet state."""
+
+    q: np.ndarray
+    lam: float
+    f_int: np.ndarray
+    state: object
+
+
+@dataclass
 class Energy:
     """Running energy sums; per-point arrays are this rank's points."""
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate
-from .energy import Energy, account, elastic_energy
+from .energy import Committed, Energy, account, elastic_energy
 from .linear import SolverError
 from .static import System, respond, solve_free
 
@@ -48,7 +48,7 @@ class ImplexSettings:
     """Step control of the IMPL-EX scheme (tolerances x the largest platen force so far)."""
 
     tolerance: float = 0.01          # out-of-balance a step may leave (unmarked)
-    target: float = 0.004            # the step length aims at this out-of-balance
+    target: float = 0.002            # the step length aims at this out-of-balance
     grow: float = 2.0                # at most x this per step
     min_step: float = 0.05           # x the control's first step: below it, a jump
     max_growth: float = 50.0         # step <= this x the control's first step
@@ -150,6 +150,7 @@ def implex_path(system: System, settings, height: float, width: float,
             break
         scale = max(peak, floor)
         min_tau = ix.min_step * (first if step > 0 else tau)
+        last_err = np.inf
         while True:
             r = tau / tau_last if tau_last > 0 and ix.extrapolate else 0.0
             q_star = q + r * dq_last
@@ -171,8 +172,10 @@ def implex_path(system: System, settings, height: float, width: float,
             lam_new = lam + Dl
             err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
                 scale, abs(lam_new), floor)
-            if err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err):
-                break
+            if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
+                    or err > 0.8 * last_err):
+                break      # in tolerance, at the shortest step, or shortening did not help
+            last_err = err
             # the out-of-balance grows about as tau^2 (first-order scheme, a smooth path)
             tau = max(min_tau, tau * max(0.2, 0.9 * np.sqrt(ix.target / err)))
         if err > ix.tolerance and np.isfinite(err):
@@ -191,7 +194,7 @@ def implex_path(system: System, settings, height: float, width: float,
         if jump:
             failures.append((step, f"implex: out of balance {err:.1%} of the peak force at "
                                    "the shortest step (a jump of the law)"))
-        account(energy, system, _Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
+        account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
                 f_hat)
         dq_last = q_new - q
         q, lam, f_n = q_new, lam_new, f_new
@@ -216,7 +219,10 @@ def implex_path(system: System, settings, height: float, width: float,
             tau_last = float(c @ Dq)
             tau = first
         else:
-            factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+            # grow below the target, hold between it and the tolerance (an out-of-balance
+            # that shorter steps do not remove must not freeze the step), else shorten
+            factor = (ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+                      if err <= ix.target else 1.0 if err <= ix.tolerance else 0.5)
             tau = min(max(tau * factor, min_tau), ix.max_growth * first)
         tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
         if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
@@ -260,12 +266,3 @@ def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, 
             break
     return (*best, n)
 
-
-@dataclass
-class _Committed:
-    """What energy.account reads of a step."""
-
-    q: np.ndarray
-    lam: float
-    f_int: np.ndarray
-    state: object

@@ -1,0 +1,104 @@
+"""The step schemes side by side on a paper specimen in uniaxial compression (150 x 300 mm
+circles, seed 1, frictionless platens), each run from the same lattice in one process:
+
+- explicit dynamics (the baseline: central difference, real mass, 1 % damping);
+- IMPL-EX (one factorization per step) under lateral-expansion control, at three error
+  targets (the speed-accuracy chart);
+- Newton with explicit softening and lateral control (the study presets before IMPL-EX).
+
+Each runs until the stress falls to 0.9 x its peak (the peak passed). Prints a Markdown table
+(peak, its error against explicit dynamics, wall time, time ratio to explicit dynamics,
+steps, factorizations, max out-of-balance, energy residual) and writes
+docs/figures/schemes_speed_accuracy.png: peak error against wall time.
+Run: .venv/bin/python benchmarks/bench_schemes.py [max_newton_wall_s]
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
+from ldpm_implicit.config import read_case  # noqa: E402
+from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
+from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
+from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
+from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
+from ldpm_implicit.solvers.driver import PathSettings, follow_path  # noqa: E402
+from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
+from ldpm_implicit.solvers.implex import ImplexSettings  # noqa: E402
+from ldpm_implicit.solvers.newton import NewtonSettings  # noqa: E402
+from ldpm_implicit.solvers.static import make_system  # noqa: E402
+from ldpm_implicit.tessellation import tessellate  # noqa: E402
+
+
+def run(lattice, case, settings: PathSettings) -> dict:
+    model = force_controlled(build_model(lattice, case.material.params,
+                                         Loading("compression", "frictionless")))
+    system = make_system(model)
+    gauge = lateral_gauge(lattice, case.aggregates.d_max)
+    t0 = time.perf_counter()
+    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
+                      lateral=gauge, masses=lumped_masses(lattice, settings.dynamics.density))
+    wall = time.perf_counter() - t0
+    system.destroy()
+    s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.9)
+    return {**s, "wall": wall, "steps": res.iterations if settings.scheme ==
+            "explicit_dynamics" else len(res.records), "factorizations": res.factorizations,
+            "complete": res.complete, "stop": res.stop_reason}
+
+
+def main() -> None:
+    newton_cap = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
+    case = read_case(ROOT / "cases" / "paper_circles.toml")
+    meso, _ = generate_mesostructure(case)
+    lattice = tessellate(case, meso)
+    base = PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
+    runs = {"explicit dynamics": replace(base, scheme="explicit_dynamics")}
+    for target in (0.004, 0.002, 0.001):
+        runs[f"IMPL-EX, target {target:.1%}"] = replace(
+            base, scheme="implex", implex=ImplexSettings(target=target))
+    runs["Newton, explicit softening"] = replace(
+        base, newton=NewtonSettings(softening="explicit"), relaxation_steps=300,
+        max_wall_time=newton_cap)
+    out = {name: run(lattice, case, s) for name, s in runs.items()}
+    ref = out["explicit dynamics"]
+    print(f"{lattice.n_cells} cells; to 0.9 x peak after it; reference: explicit dynamics")
+    print("| scheme | peak (MPa) | peak error | wall (s) | wall / explicit | steps | "
+          "factorizations | max out-of-balance | energy residual | complete |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name, r in out.items():
+        err = r["peak_stress"] / ref["peak_stress"] - 1
+        r["error"] = err
+        mob = r["max_out_of_balance"]
+        print(f"| {name} | {r['peak_stress']:.2f} | {err:+.2%} | {r['wall']:.1f} | "
+              f"{r['wall'] / ref['wall']:.2f} | {r['steps']} | {r['factorizations']} | "
+              f"{'-' if mob is None else f'{mob:.2%}'} | {r['energy_residual']:+.2%} | "
+              f"{r['complete']} |")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    for name, r in out.items():
+        if name == "explicit dynamics":
+            ax.axvline(r["wall"], color="k", ls="--", lw=1, label=name + " (reference)")
+            continue
+        ax.plot(r["wall"], abs(r["error"]) * 100, "o", label=name)
+    ax.set_xscale("log")
+    ax.set_xlabel("wall time to 0.9 x peak after it (s)")
+    ax.set_ylabel("|peak - explicit dynamics peak| (%)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs" / "figures" / "schemes_speed_accuracy.png", dpi=150)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""Explicit dynamics (central difference, lumped masses): the baseline the implicit schemes
+are timed against, and the reference curve up to the peak.
+
+Each cell is a rigid body of mass m = rho A and polar moment J = m A / (2 pi) (the disc of the
+cell's area: a cell's own second moment differs by its shape factor, which moves the
+rotational frequencies, not the quasi-static answer). The top platen is driven at the
+velocity v(t) = v0 (1 - cos(pi t / t_r)) / 2 for t < t_r, then v0; v0 reaches an axial strain
+of 1e-3 in ``periods_per_permil`` axial periods T = 2 H / c, c = sqrt(E / rho) of the elastic
+lattice, t_r = 2 T. Mass-proportional damping C = 2 zeta omega_1 M (omega_1 = 2 pi / T).
+
+Central difference: v(n+1/2) = v(n-1/2) + dt M^-1 (-f_int(q_n) - C v), q(n+1) = q_n + dt
+v(n+1/2), with the facet law evaluated and committed every step. dt = ``safety`` x 2 / w_max,
+w_max^2 <= max_i sum_j |K_ij| / M_i (Gershgorin on M^-1 K with the elastic K). The step's own
+equation holds exactly (``out_of_balance`` = 0); how far from quasi-static the run is shows in
+``kinetic_energy``. Energies: external = stored + dissipated + kinetic + damping work.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .energy import Committed, Energy, account, elastic_energy
+from .static import System, respond
+
+
+@dataclass(frozen=True)
+class DynamicsSettings:
+    density: float = 2.4e-9          # t/mm^3 (N, mm, s units): concrete
+    damping: float = 0.01            # zeta at the first axial mode (mass proportional)
+    periods_per_permil: float = 15.0  # axial periods per 1e-3 of axial strain
+    safety: float = 0.8              # dt = safety x 2 / omega_max
+    record_every: int = 20           # steps between curve rows
+
+
+def lumped_masses(lattice, density: float) -> np.ndarray:
+    """(n_dofs,) masses of (u, v, theta) per body: m, m, J for cells; platens 0."""
+    m = density * lattice.cell_area
+    out = np.zeros(3 * (lattice.n_cells + 2))
+    out[0:3 * lattice.n_cells:3] = m
+    out[1:3 * lattice.n_cells:3] = m
+    out[2:3 * lattice.n_cells:3] = m * lattice.cell_area / (2 * np.pi)
+    return out
+
+
+def _omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
+    """Gershgorin bound of omega_max^2 over the dynamic DOFs (elastic K, serial)."""
+    asm = system.assembler
+    respond(system, np.zeros(system.model.n_dofs))       # the elastic tangent
+    indptr, _, vals = asm.A.getValuesCSR()
+    rowsum = np.add.reduceat(np.abs(vals), indptr[:-1]) if len(vals) else np.zeros(1)
+    rowsum[np.diff(indptr) == 0] = 0.0
+    full = np.zeros(system.model.n_dofs)
+    full[asm.free] = rowsum
+    return float(np.sqrt(np.max(full[dyn] / mass[dyn])))
+
+
+def explicit_path(system: System, settings, height: float, width: float,
+                  gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
+                  on_step: Callable | None = None, masses: np.ndarray | None = None):
+    """Trace the load path by explicit dynamics; ``settings`` is a driver.PathSettings
+    (``dynamics`` holds this scheme's). Returns a driver.PathResult."""
+    from .driver import PathResult, StepRecord
+
+    if system.assembler.size > 1:
+        raise ValueError("scheme = 'explicit_dynamics' runs on one rank")
+    if masses is None:
+        raise ValueError("explicit dynamics needs the cell masses")
+    ds: DynamicsSettings = settings.dynamics
+    t_start = time.perf_counter()
+    model, asm = system.model, system.assembler
+    f_hat = model.load_direction
+    driven = int(np.flatnonzero(f_hat)[0])          # the top platen's loaded DOF
+    dyn = asm.free[asm.free != driven]
+    report = lateral if lateral is not None else gauge
+    w_max = _omega_max(system, masses, dyn)
+    dt = ds.safety * 2.0 / w_max
+    # axial period of the elastic lattice: c from the lattice modulus E0 (1 + alpha) / ...
+    # measured here from the affine modulus of an elastic static step would cost a solve;
+    # E0 bounds it from above, so T is at most as long as the real one (a faster loading)
+    E = model.params.E0 * 2 * (1 + model.params.alpha) / (3 + model.params.alpha)
+    period = 2 * height / np.sqrt(E / ds.density)
+    v0 = 1e-3 * height / (ds.periods_per_permil * period)
+    t_ramp = 2 * period
+    c_damp = 2 * ds.damping * (2 * np.pi / period)
+    q = np.zeros(model.n_dofs)
+    v = np.zeros(model.n_dofs)
+    minv = np.zeros(model.n_dofs)
+    minv[dyn] = 1.0 / masses[dyn]
+    f_old, _ = respond(system, q, "none")
+    energy = Energy(len(system.points))
+    damping_work = 0.0
+    records = []
+    t, n, peak, passed_peak = 0.0, 0, 0.0, False
+    floor = 0.1 * model.params.sigma_t * width
+    stop = f"maximum axial strain {settings.max_axial_strain} reached"
+    complete = True
+    max_steps = int(1e8)
+    while n < max_steps:
+        if n % 1000 == 0 and time.perf_counter() - t_start > settings.max_wall_time:
+            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
+            complete = False
+            break
+        t_mid = t + 0.5 * dt
+        vel = v0 * (0.5 * (1 - np.cos(np.pi * min(t_mid, t_ramp) / t_ramp))
+                    if t_mid < t_ramp else 1.0)
+        a = minv * (-f_old) - c_damp * v * (minv > 0)
+        v_new = v + dt * a
+        v_new[driven] = vel * f_hat[driven]
+        damping_work += dt * c_damp * float(np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
+        q_new = q + dt * v_new
+        f_new, res = respond(system, q_new, "none")
+        lam_old, lam_new = f_old[driven] * f_hat[driven], f_new[driven] * f_hat[driven]
+        account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam_old,
+                f_old, f_hat)
+        system.state = res.state
+        q, v, f_old, t, n = q_new, v_new, f_new, t + dt, n + 1
+        peak = max(peak, lam_new)
+        # (dynamic noise before the load builds up is no peak)
+        passed_peak = passed_peak or (peak > floor and lam_new < 0.98 * peak)
+        d = float(f_hat @ q)
+        done_post = passed_peak and settings.stop_post_peak > 0 and \
+            lam_new <= settings.stop_post_peak * peak
+        done_strain = abs(d) / height >= settings.max_axial_strain
+        if n % ds.record_every == 0 or done_post or done_strain:
+            kinetic = 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
+            rec = StepRecord(len(records) + 1, lam_new, d,
+                             float(report @ q) if report is not None else 0.0,
+                             energy.external, energy.internal,
+                             elastic_energy(system, system.state).sum(),
+                             energy.tension.sum(), energy.compression.sum(), ds.record_every,
+                             "explicit_dynamics", dt, False, damping_work, 0.0, kinetic)
+            records.append(rec)
+            if on_step is not None:
+                on_step(rec, q, system.state)
+        if done_post:
+            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
+            break
+        if done_strain:
+            break
+    out = PathResult(records, stop, [], n, 0, time.perf_counter() - t_start, q,
+                     complete=complete)
+    out.evaluations = n
+    out.time_step = dt
+    return out
+
