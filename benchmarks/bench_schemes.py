@@ -92,6 +92,10 @@ def main() -> None:
             continue
         ax.plot(r["wall"], abs(r["error"]) * 100, "o", label=name)
     ax.set_xscale("log")
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("wall time to 0.9 x peak after it (s)")
     ax.set_ylabel("|peak - explicit dynamics peak| (%)")
     ax.grid(alpha=0.3)
