@@ -229,7 +229,7 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
         if rec.force >= snap["peak"][0]:
             snap["peak"] = (rec.force, rec.step, fields["crack_opening"])
         snap["last"] = (rec.step, fields["crack_opening"])
-        if rec.step % 5 == 1:       # a time series for ParaView (every 5th step)
+        if _snapshot_due(rec, snap, lattice):    # a time series for ParaView
             name = f"step_{rec.step:05d}"
             write_facet_fields_vtu(series / f"{name}_facets.vtu", lattice, fields)
             write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q)
@@ -269,6 +269,23 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
         summary.update({"peak_stress": None, "strain_at_peak": None, "complete": False})
     system.destroy()
     return summary
+
+
+def _snapshot_due(rec, snap: dict, lattice) -> bool:
+    """A ParaView snapshot at the first step and then wherever the stress (by 2 % of the
+    peak so far), the axial or the lateral strain (by 2 % of its value, at least 1e-5)
+    moved since the last one: a few hundred files however short the steps are (every 5th
+    step wrote 7600 files for a 19 000-step run)."""
+    now = (rec.force / lattice.width, rec.displacement / lattice.height, rec.gauge / lattice.width)
+    last = snap.get("written")
+    peak = max(snap.get("peak_stress", 0.0), now[0])
+    snap["peak_stress"] = peak
+    due = last is None or (abs(now[0] - last[0]) >= 0.02 * peak
+                           or any(abs(a - b) >= max(0.02 * abs(a), 1e-5)
+                                  for a, b in zip(now[1:], last[1:])))
+    if due:
+        snap["written"] = now
+    return due
 
 
 def cmd_generate(args: argparse.Namespace) -> int:

@@ -157,7 +157,8 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         # load still rose has a last step, not a peak); complete: reached its target
         fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
                  "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean,peak_passed,"
-                 "complete\n")
+                 "complete,post_peak_energy_mean,post_peak_energy_std,"
+                 "softening_modulus_lateral_mean,softening_modulus_lateral_std\n")
         for fam in study.families:
             ss = [s for f, _, s in rows if f == fam]
             if not ss:
@@ -176,7 +177,9 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
                      f"{np.mean(col('energy_to_20pct_post_peak')):.4g},"
                      f"{int(sum(bool(x.get('reached_20pct_post_peak')) for x in ss))},"
                      f"{np.mean(col('E_apparent')):.5g},{len(passed)},"
-                     f"{int(sum(bool(x.get('complete', True)) for x in ss))}\n")
+                     f"{int(sum(bool(x.get('complete', True)) for x in ss))},"
+                     f"{_mean_std(col('post_peak_energy'))},"
+                     f"{_mean_std(col('softening_modulus_lateral'))}\n")
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for fam, cs in curves.items():
@@ -216,6 +219,14 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         plt.close(fig)
     if panels:
         save_cracks(out / "failure_patterns.png", panels)
+
+
+def _mean_std(values: np.ndarray) -> str:
+    """'mean,std' of the finite values (std 0 for one, 'nan,nan' for none)."""
+    v = values[np.isfinite(values)]
+    if not v.size:
+        return "nan,nan"
+    return f"{np.mean(v):.4g},{np.std(v, ddof=1) if v.size > 1 else 0.0:.3g}"
 
 
 def stiff_machine_curve(strain: np.ndarray, stress: np.ndarray

@@ -49,9 +49,9 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     s, c = implex
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
-    # one factorization a step, plus the few cuts and corrections at the law's jumps
-    # (measured 205 for 151 steps)
-    assert s["factorizations"] <= 1.6 * s["steps"]
+    # one factorization a step, plus the cuts and the secant corrections of the steps
+    # over 0.3 % (measured 207 for 87 steps; 1.98 per step on a paper specimen)
+    assert s["factorizations"] <= 3 * s["steps"]
 
 
 def test_implex_balance_columns(implex):
@@ -66,7 +66,7 @@ def test_implex_balance_columns(implex):
     # the energy residual in summary.json is the one the columns give
     e = c["external_work"][-1]
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
-              - c["viscous_work"][-1] - c["kinetic_energy"][-1]) / e
+              - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
     # the out-of-balance work of a first-order scheme: measured 1.8 % (issue target 1 %)
     assert abs(s["energy_residual"]) < 0.03
@@ -83,9 +83,8 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
 
 
 def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.98 (IMPL-EX) and 27.68 MPa (explicit dynamics): 1.1 %; a first-order
-    # scheme's bias, documented in docs/benchmarks.md
-    assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.025)
+    # measured 27.68 (IMPL-EX) and 27.68 MPa (explicit dynamics)
+    assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
 
 
 @pytest.mark.parametrize("text,field", [
@@ -100,3 +99,63 @@ def test_bad_scheme_keys(tmp_path, capsys, text, field):
     assert main(["run", str(path), "-o", str(tmp_path / "o"), "-q"]) == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and field in err
+
+
+def _follow(case_data: dict, settings):
+    from ldpm_implicit.cases_lib import lateral_gauge
+    from ldpm_implicit.config import parse_case
+    from ldpm_implicit.geometry import generate_mesostructure
+    from ldpm_implicit.mechanics.loading import Loading
+    from ldpm_implicit.mechanics.model import build_model, force_controlled
+    from ldpm_implicit.solvers.driver import follow_path
+    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
+    from ldpm_implicit.solvers.static import make_system
+    from ldpm_implicit.tessellation import tessellate
+
+    case = parse_case(case_data)
+    lattice = tessellate(case, generate_mesostructure(case)[0])
+    model = force_controlled(build_model(lattice, case.material.params,
+                                         Loading("compression", "frictionless")))
+    gauge = lateral_gauge(lattice, case.aggregates.d_max)
+    system = make_system(model)
+    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
+                      lateral=gauge, masses=lumped_masses(lattice, 2.4e-9))
+    system.destroy()
+    stress = np.array([r.force for r in res.records]) / lattice.width
+    lateral = np.array([r.gauge for r in res.records]) / lattice.width
+    return res, stress, lateral
+
+
+SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
+            "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
+
+
+def test_implex_converges_as_its_step_is_halved():
+    """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
+    error target (the step length, about halved: 392 -> 620 steps) moves the peak by <= 1 %
+    (measured 26.00 -> 25.91 MPa, 0.33 %) and the stress at lateral strains of 2, 4 and 8 x
+    the one at the peak by <= 3 % of the peak (measured 0.4, 0.1, 0.1 %); the peak agrees
+    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa) to 1 %.
+    (Smaller specimens can leave the softening branch for a frictional plateau at some step
+    lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
+    from ldpm_implicit.solvers.driver import PathSettings
+    from ldpm_implicit.solvers.explicit_dynamics import DynamicsSettings
+    from ldpm_implicit.solvers.implex import ImplexSettings
+
+    out = []
+    for target in (0.002, 0.001):
+        res, stress, lateral = _follow(SPECIMEN, PathSettings(
+            control="indirect", scheme="implex", max_steps=5000,
+            implex=ImplexSettings(target=target)))
+        assert "post-peak target" in res.stop_reason, res.stop_reason
+        k = int(np.argmax(stress))
+        at = [np.interp(m * lateral[k], lateral[k:], stress[k:]) for m in (2, 4, 8)]
+        out.append((stress[k], np.array(at), len(stress)))
+    (p1, a1, n1), (p2, a2, n2) = out
+    assert n2 > 1.3 * n1
+    assert abs(p2 / p1 - 1) <= 0.01
+    assert np.all(np.abs(a2 - a1) <= 0.03 * p2)
+    ref, stress, _ = _follow(SPECIMEN, PathSettings(
+        scheme="explicit_dynamics", stop_post_peak=0.9,
+        dynamics=DynamicsSettings(periods_per_permil=60.0)))
+    assert abs(p2 / stress.max() - 1) <= 0.01

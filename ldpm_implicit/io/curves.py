@@ -8,24 +8,25 @@ import numpy as np
 
 CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
                  "dissipated_energy", "external_work", "iterations", "control", "viscous_work",
-                 "stored_energy", "kinetic_energy", "out_of_balance", "jump")
+                 "stored_energy", "kinetic_energy", "out_of_balance", "jump", "jump_work")
 CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = platen force / "
              "width (MPa), both positive in the loading direction (compression positive in a "
              "compression run); lateral_strain = lateral expansion / width; energies in "
              "N mm per mm thickness; viscous_work: damping of the relaxation steps "
              "(control = relaxation, a jump); external_work = stored + dissipated + viscous "
-             "+ kinetic up to energy_residual (summary.json); out_of_balance: "
+             "+ kinetic + jump_work up to energy_residual (summary.json); out_of_balance: "
              "||f_int - lambda f_hat||_inf of the full law at the accepted state / the peak "
-             "force so far; jump = 1: a step the scheme marks as out of balance or dynamic")
+             "force so far; jump = 1: a step the scheme marks as out of balance or dynamic; "
+             "jump_work: the out-of-balance work of those steps (what the jumps released)")
 
 
 def curve_rows(records, height: float, width: float) -> list[tuple]:
     """One row per converged step, after a row for the unloaded start (step 0)."""
-    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0)] if records \
-        else []
+    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0, 0.0)] \
+        if records else []
     return start + [(r.step, r.displacement / height, r.force / width, r.gauge / width,
                      r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
-                     r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump))
+                     r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump), r.jump_work)
                     for r in records]
 
 
@@ -34,7 +35,8 @@ def write_curve(path: str | Path, rows) -> None:
         fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
         for r in rows:
             fh.write(f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
-                     f"{r[6]},{r[7]},{r[8]:.8g},{r[9]:.8g},{r[10]:.8g},{r[11]:.4g},{r[12]}\n")
+                     f"{r[6]},{r[7]},{r[8]:.8g},{r[9]:.8g},{r[10]:.8g},{r[11]:.4g},{r[12]},"
+                     f"{r[13]:.8g}\n")
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:
@@ -53,7 +55,8 @@ def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
     """Peak, strain at peak, initial modulus, the work done up to the point where the stress
     first falls to ``stop_fraction`` of the peak after it (or to the end), and how exact the
     path is: the largest out-of-balance of the unmarked steps, the marked (jump) steps and
-    the energy residual (external - stored - dissipated - viscous - kinetic) / external.
+    the energy residual (external - stored - dissipated - viscous - kinetic - jump work) /
+    external.
     ``peak_passed``: the stress fell to <= 98 % of the peak after it (a peak, not the last
     step of a run that stopped while rising)."""
     strain = np.array([r[1] for r in rows])
@@ -68,10 +71,12 @@ def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
     unmarked = oob[~jump & np.isfinite(oob)]
     last = rows[-1]
     external = last[5]
-    residual = (external - last[4] - last[8] - last[9] - last[10]) / external \
+    residual = (external - last[4] - last[8] - last[9] - last[10] - last[13]) / external \
         if external > 0 else 0.0
     post = stress[k + 1:]
-    return {"peak_stress": float(stress[k]), "strain_at_peak": float(strain[k]),
+    lateral = np.array([r[3] for r in rows])
+    return {**post_peak_measures(stress, lateral, work, k, end if after.size else None),
+            "peak_stress": float(stress[k]), "strain_at_peak": float(strain[k]),
             # the first step is elastic (it ends at the first facet's strength)
             "E_apparent": float(stress[1] / strain[1]) if len(strain) > 1 and strain[1]
             else None,
@@ -81,6 +86,26 @@ def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
             "max_out_of_balance": float(unmarked.max()) if unmarked.size else None,
             "jump_steps": int(jump.sum()),
             "energy_residual": float(residual)}
+
+
+def post_peak_measures(stress, lateral, work, k: int, end: int | None) -> dict:
+    """Finding (ii) of the paper, per run: the work done from the peak to 20 % post-peak
+    (N mm per mm; None if not reached) and the softening modulus against the lateral strain
+    (monotonic under lateral control, unlike the axial one through snap-backs): 0.4 x peak
+    over the lateral strain it takes to fall from 0.8 to 0.4 x peak (MPa; None if the run
+    did not fall that far)."""
+    peak = stress[k]
+
+    def first_below(frac):
+        idx = np.flatnonzero((np.arange(len(stress)) > k) & (stress <= frac * peak))
+        return int(idx[0]) if idx.size else None
+
+    i8, i4 = first_below(0.8), first_below(0.4)
+    slope = None
+    if i8 is not None and i4 is not None and lateral[i4] > lateral[i8]:
+        slope = float(0.4 * peak / (lateral[i4] - lateral[i8]))
+    return {"post_peak_energy": float(work[end] - work[k]) if end is not None else None,
+            "softening_modulus_lateral": slope}
 
 
 def save_curve_png(path: str | Path, rows, title: str = "") -> None:

@@ -193,8 +193,15 @@ def _tension(p, sigma_t, H_t, eN, eT_total, old: FacetState, tangent, frozen: bo
     e_committed = np.sqrt(old.eps_N**2 + a * (old.eps_T - old.eps_T_slip) ** 2)
     if frozen:
         closed = was_open & (e_committed <= threshold)
+        ramped = np.zeros(eN.shape, bool)
     else:
         closed = eps <= threshold
+        # above the threshold the boundary returns no faster than an elastic reload from
+        # it, so sigma is continuous in eps there (a jump from 0 to sigma_bt otherwise: a
+        # chatter of reloading points between two steps; docs/theory.md)
+        ramp = p.E0 * (eps - threshold)
+        ramped = ~closed & (ramp < sbt)
+        sbt = np.where(ramped, ramp, sbt)
     sbt = np.where(closed, 0.0, sbt)
     # incremental elastic predictor in the effective stress (from zero after compression)
     s_old = np.where(was_open, np.sqrt(old.sigma_N**2 + old.sigma_T**2 / a), 0.0)
@@ -231,8 +238,10 @@ def _tension(p, sigma_t, H_t, eN, eT_total, old: FacetState, tangent, frozen: bo
     em = np.where(eps_max > 0.0, eps_max, 1.0)
     dmax = np.stack([np.where(grow_N, eN_max / em, 0.0),
                      np.where(grow_T, a * eT_max * sg / em, 0.0)], axis=-1)
-    d_bound = np.where(closed, 0.0, 1.0)[:, None] * (
-        dsbt_dmax[:, None] * dmax + dsbt_dw[:, None] * dw)
+    d_sbt = dsbt_dmax[:, None] * dmax + dsbt_dw[:, None] * dw
+    d_bound = np.where(closed, 0.0, 1.0)[:, None] * d_sbt
+    # the ramp E0 (eps - threshold), threshold = k_t (eps_max - sigma_bt / E0)
+    d_bound = np.where(ramped[:, None], p.E0 * (de - p.k_t * dmax) + p.k_t * d_sbt, d_bound)
     elastic_branch = (trial > 0.0) & ~on_boundary
     elastic_slope = p.E0 * de
     if frozen:

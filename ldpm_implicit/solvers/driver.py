@@ -103,6 +103,7 @@ class StepRecord:
     viscous: float = 0.0    # work of the relaxation's damping so far (N mm per mm)
     out_of_balance: float = float("nan")   # ||f_int - lambda f_hat||_inf / peak force
     kinetic: float = 0.0    # kinetic energy (dynamic schemes), N mm per mm
+    jump_work: float = 0.0  # out-of-balance work of the marked steps so far (IMPL-EX)
 
     @property
     def dissipated(self) -> float:

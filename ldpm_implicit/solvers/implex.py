@@ -52,13 +52,16 @@ class ImplexSettings:
     grow: float = 2.0                # at most x this per step
     min_step: float = 0.05           # x the control's first step: below it, a jump
     max_growth: float = 50.0         # step <= this x the control's first step
-    corrections: int = 8             # secant iterations where the shortest step is not enough
+    corrections: int = 3             # secant iterations on the full law (a factorization each)
+    correct_above: float = 0.003     # ... where a step's out-of-balance is over this
+    feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
     extrapolate: bool = True         # the last step's inelastic increment extrapolated
 
 
-def linear_law(system: System, q_star: np.ndarray):
+def linear_law(system: System, eps_star):
     """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
-    slope taken at the extrapolated strains e* of q_star: (s0 (p, 2), S (p, 2, 3)).
+    slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
+    points): (s0 (p, 2), S (p, 2, 3)).
 
     In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
     friction). In tension, where e* lies on the tensile boundary, s~ is the secant
@@ -67,29 +70,37 @@ def linear_law(system: System, q_star: np.ndarray):
     model, pts = system.model, system.points
     p = model.params
     a = p.alpha
-    eps = model.kin.strains(q_star, pts)
+    eps = eps_star
     res = evaluate(model, eps, system.state, pts, "consistent")
     S = res.tangent.copy()
     st = res.state
     const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
-    omega = np.arctan2(st.eps_N_max, np.sqrt(a) * st.eps_T_max)
-    eps_max = np.sqrt(st.eps_N_max**2 + a * st.eps_T_max**2)
-    sbt = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)[0]
     eT = st.eps_T - st.eps_T_slip
     s_eff = np.sqrt(st.sigma_N**2 + st.sigma_T**2 / a)
     e_eff = np.sqrt(st.eps_N**2 + a * eT**2)
+    # the boundary as the law has it at e*: omega of the strain (18), eps_max of the
+    # maxima (28), and the k_t rule
+    omega = np.arctan2(np.maximum(st.eps_N, 0.0), np.sqrt(a) * np.abs(eT))
+    eps_max = np.sqrt(st.eps_N_max**2 + a * st.eps_T_max**2)
+    sbt = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)[0]
+    closed = e_eff <= p.k_t * (eps_max - sbt / p.E0)
     ten = ~model.platen_point[pts] & (st.eps_N > 0)
-    soft = ten & (sbt > 0) & (e_eff > 1e-14) & (s_eff >= (1 - 1e-6) * sbt)
-    inside = ten & ~soft
-    k = s_eff[soft] / e_eff[soft]
+    live = ten & ~closed & (sbt > 0) & (e_eff > 1e-14)
+    soft = live & (s_eff >= (1 - 1e-6) * sbt)
+    # inside the boundary with a stress: the elastic stiffness of the effective-stress
+    # predictor (the consistent tangent of (19)-(20) turns indefinite as omega changes);
+    # at zero stress (an open gap) the secant to the boundary, the stiffness it reloads to
+    inside = live & ~soft & (s_eff > 0)
+    gap = live & ~soft & ~inside
     floor = TANGENT_FLOOR * p.E0
+    kk = np.zeros(len(pts))                 # closed by k_t, or no boundary: the floor only
+    kk[soft] = s_eff[soft] / e_eff[soft]
+    kk[inside] = p.E0
+    kk[gap] = np.minimum(p.E0, sbt[gap] / e_eff[gap])
     S[ten] = 0.0
-    S[soft, 0, 0] = k + floor
-    S[soft, 1, 1] = a * (k + floor)
-    # inside the boundary: the elastic stiffness of the effective-stress predictor (the
-    # consistent tangent of (19)-(20) turns indefinite as the direction omega changes)
-    S[inside, 0, 0] = p.E0
-    S[inside, 1, 1] = a * p.E0
+    S[ten, 0, 0] = kk[ten] + floor
+    S[ten, 1, 1] = a * (kk[ten] + floor)
+    k = kk[soft]
     # the linear law from the committed state: s~(e_n) = s_n, except on the softening
     # boundary, where it is the secant k (e_N, alpha (e_T - slip)) through the origin
     old = system.state
@@ -136,10 +147,13 @@ def implex_path(system: System, settings, height: float, width: float,
     floor = 1e-3 * p.sigma_t * width
     energy = Energy(npts)
     records, failures = [], []
-    dq_last = np.zeros(model.n_dofs)
+    eps_n = model.kin.strains(q, system.points)
+    de_last = de_prev = np.zeros((3, npts))
     tau_last = 0.0                  # the last step's increment of the current control
     peak, passed_peak = 0.0, False
     factorizations = corrections = 0
+    trusted = True
+    jump_work = 0.0
     step = 0
     stop = f"maximum number of steps ({settings.max_steps}) reached"
     complete = True
@@ -152,33 +166,27 @@ def implex_path(system: System, settings, height: float, width: float,
         min_tau = ix.min_step * (first if step > 0 else tau)
         last_err = np.inf
         while True:
-            r = tau / tau_last if tau_last > 0 and ix.extrapolate else 0.0
-            q_star = q + r * dq_last
-            s0, S = linear_law(system, q_star)
-            asm.tangent(S)
+            # after a marked step the last increment is no guide: no extrapolation
+            r = tau / tau_last if tau_last > 0 and ix.extrapolate and trusted else 0.0
+            carry = (1 - ix.feedback) * (f_n[free] - lam * fh) if ix.feedback < 1 else None
+            q_new, lam_new, f_new, res, err, Dq = _linear_step(
+                system, q, lam, _extrapolated(eps_n, de_last, de_prev, r), tau, c, scale,
+                floor, carry)
             factorizations += 1
-            # K Dq = (lam + Dl) f_hat - f~(q_n),  c . Dq = tau
-            f0 = asm.internal_force(s0[:, 0], s0[:, 1])
-            a0 = solve_free(system, lam * fh - f0[free])
-            b = solve_free(system, fh)
-            cb = float(c @ b)
-            if abs(cb) < 1e-300:
-                raise SolverError("implex: the control is blind to the load")
-            Dl = (tau - float(c @ a0)) / cb
-            Dq = a0 + Dl * b
-            q_new = q.copy()
-            q_new[free] += Dq
-            f_new, res = respond(system, q_new, "none")
-            lam_new = lam + Dl
-            err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
-                scale, abs(lam_new), floor)
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
                 break      # in tolerance, at the shortest step, or shortening did not help
             last_err = err
             # the out-of-balance grows about as tau^2 (first-order scheme, a smooth path)
             tau = max(min_tau, tau * max(0.2, 0.9 * np.sqrt(ix.target / err)))
-        if err > ix.tolerance and np.isfinite(err):
+        if (err > ix.tolerance or not np.isfinite(err)) and r > 0:
+            # the extrapolation may be what failed (a snap-back's last increment is large
+            # against its control step): the same step linearised at the committed state
+            alt = _linear_step(system, q, lam, eps_n, tau, c, scale, floor, carry)
+            factorizations += 1
+            if alt[4] < err or not np.isfinite(err):
+                q_new, lam_new, f_new, res, err, Dq = alt
+        if err > ix.correct_above and np.isfinite(err):
             # at the shortest step and still out of balance: a jump of the law; correct
             # it with a few secant iterations on the full law (each one factorization)
             q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
@@ -190,13 +198,19 @@ def implex_path(system: System, settings, height: float, width: float,
             complete = False
             break
         jump = err > ix.tolerance
+        trusted = not jump
         step += 1
         if jump:
             failures.append((step, f"implex: out of balance {err:.1%} of the peak force at "
                                    "the shortest step (a jump of the law)"))
+        before = energy.external - energy.internal
         account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
                 f_hat)
-        dq_last = q_new - q
+        if jump:    # the work a marked step's out-of-balance did: what the jump released
+            jump_work += energy.external - energy.internal - before
+        eps_new = model.kin.strains(q_new, system.points)
+        de_prev, de_last = de_last, np.array(eps_new) - np.array(eps_n)
+        eps_n = eps_new
         q, lam, f_n = q_new, lam_new, f_new
         system.state = res.state
         stored = asm.sum_over_ranks(elastic_energy(system, system.state).sum())
@@ -207,6 +221,7 @@ def implex_path(system: System, settings, height: float, width: float,
                          asm.sum_over_ranks(energy.compression.sum()),
                          1, control if step > 1 else "displacement", tau, jump)
         rec.out_of_balance = err
+        rec.jump_work = jump_work
         records.append(rec)
         if on_step is not None:
             on_step(rec, q, system.state)
@@ -219,10 +234,16 @@ def implex_path(system: System, settings, height: float, width: float,
             tau_last = float(c @ Dq)
             tau = first
         else:
-            # grow below the target, hold between it and the tolerance (an out-of-balance
-            # that shorter steps do not remove must not freeze the step), else shorten
-            factor = (ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
-                      if err <= ix.target else 1.0 if err <= ix.tolerance else 0.5)
+            # grow below the target, hold between it and the tolerance, else shorten; near
+            # the shortest step an out-of-balance within the tolerance is not the step's
+            # (shorter ones leave as much: measured, 35 % of the steps of a paper specimen
+            # sat there), so the step grows out of it
+            if err <= ix.target:
+                factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+            elif err <= ix.tolerance:
+                factor = 1.5 if tau < 4 * min_tau else 1.0
+            else:
+                factor = 0.5
             tau = min(max(tau * factor, min_tau), ix.max_growth * first)
         tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
         if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
@@ -238,6 +259,44 @@ def implex_path(system: System, settings, height: float, width: float,
     return out
 
 
+def _extrapolated(eps_n, de_last, de_prev, r: float):
+    """e* = e_n + r De_n at the points whose last two increments (e_N, e_T) point the same
+    way; e_n where they alternate (a point zig-zagging between two steps is no guide to the
+    next one: extrapolating it feeds the oscillation)."""
+    if r == 0.0:
+        return eps_n
+    steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
+    return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
+
+
+def _linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None):
+    """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
+    f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
+    (q, lam, f_int, response, out-of-balance / scale, Dq)."""
+    asm = system.assembler
+    free = asm.free
+    fh = system.model.load_direction[free]
+    s0, S = linear_law(system, eps_star)
+    asm.tangent(S)
+    f0 = asm.internal_force(s0[:, 0], s0[:, 1])
+    rhs = lam * fh - f0[free]
+    if carry is not None:
+        rhs = rhs + carry
+    a0 = solve_free(system, rhs)
+    b = solve_free(system, fh)
+    cb = float(c @ b)
+    if abs(cb) < 1e-300:
+        raise SolverError("implex: the control is blind to the load")
+    Dl = (tau - float(c @ a0)) / cb
+    Dq = a0 + Dl * b
+    q_new = q.copy()
+    q_new[free] += Dq
+    f_new, res = respond(system, q_new, "none")
+    lam_new = lam + Dl
+    err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(scale, abs(lam_new), floor)
+    return q_new, lam_new, f_new, res, err, Dq
+
+
 def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
     """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
     constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
@@ -247,7 +306,7 @@ def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, 
     best = (q, lam, f, res, err)
     n = 0
     for _ in range(ix.corrections):
-        _, S = linear_law(system, q)
+        _, S = linear_law(system, system.model.kin.strains(q, system.points))
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])
@@ -262,7 +321,7 @@ def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, 
             break
         if err < best[4]:
             best = (q, lam, f, res, err)
-        if err <= ix.tolerance:
+        if err <= ix.target:
             break
     return (*best, n)
 
