@@ -40,6 +40,18 @@ class Energy:
         self.compression = np.zeros(self.n)
 
 
+def snapshot_energy(energy: Energy) -> Energy:
+    """A copy of the running sums (to redo a step's accounting)."""
+    out = Energy(energy.n, energy.external, energy.internal, energy.viscous)
+    out.tension, out.compression = energy.tension.copy(), energy.compression.copy()
+    return out
+
+
+def replace_energy(energy: Energy, saved: Energy) -> Energy:
+    """The sums as they were in ``saved``."""
+    return snapshot_energy(saved)
+
+
 def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
              viscosity: float = 0.0) -> None:
     """Add a converged step from (q, lam, f_old, system.state) to ``result`` to the sums."""
@@ -66,3 +78,33 @@ def elastic_energy(system: System, state) -> np.ndarray:
     w = system.model.kin.weight[system.points]
     EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)
     return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))
+
+
+def account_path(energy: Energy, system: System, result, q, lam, f_hat,
+                 substeps: int = 16) -> None:
+    """As ``account``, with the facets' work integrated along the straight strain path of the
+    step in ``substeps`` law increments (midpoint stresses) instead of the trapezoid of its
+    end stresses: across a jump (a crack losing its stress in one step) the trapezoid counts
+    half the drop as work that the law never did."""
+    from ..mechanics.model import evaluate
+
+    model, pts = system.model, system.points
+    dq = result.q - q
+    energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
+    e0 = model.kin.strains(q, pts)
+    e1 = model.kin.strains(result.q, pts)
+    state = system.state
+    w = model.kin.weight[pts]
+    work = np.zeros(len(pts))
+    for k in range(1, substeps + 1):
+        t = k / substeps
+        eps = tuple(a + t * (b - a) for a, b in zip(e0, e1))
+        new = evaluate(model, eps, state, pts, "none").state
+        work += w * 0.5 * ((state.sigma_N + new.sigma_N) * (new.eps_N - state.eps_N)
+                           + (state.sigma_T + new.sigma_T) * (new.eps_T - state.eps_T))
+        state = new
+    energy.internal += system.assembler.sum_over_ranks(work.sum())
+    d = work - (elastic_energy(system, result.state) - elastic_energy(system, system.state))
+    tension = result.state.eps_N > 0
+    energy.tension += np.where(tension, d, 0.0)
+    energy.compression += np.where(tension, 0.0, d)

@@ -38,7 +38,15 @@ import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate
-from .energy import Committed, Energy, account, elastic_energy
+from .energy import (
+    Committed,
+    Energy,
+    account,
+    account_path,
+    elastic_energy,
+    replace_energy,
+    snapshot_energy,
+)
 from .linear import SolverError
 from .static import System, respond, solve_free
 
@@ -55,10 +63,12 @@ class ImplexSettings:
     corrections: int = 3             # secant iterations on the full law (a factorization each)
     correct_above: float = 0.003     # ... where a step's out-of-balance is over this
     feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
+    energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
+    min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
     extrapolate: bool = True         # the last step's inelastic increment extrapolated
 
 
-def linear_law(system: System, eps_star):
+def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
     """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
     slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
     points): (s0 (p, 2), S (p, 2, 3)).
@@ -107,6 +117,14 @@ def linear_law(system: System, eps_star):
     s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
     s0[soft, 0] = k * old.eps_N[soft]
     s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
+    if min_stiffness > 0:
+        # a fragment held only by wide-open or sliding facets has ~no stiffness and moves
+        # far under a small residual (one such step did -16 % of a specimen's external
+        # work as jump work). A floor of 1e-3 E0 made that +0.5 %, but moved the small
+        # specimens' post-peak paths by up to 6 % (docs/solvers.md): off by default
+        inner = ~model.platen_point[pts]
+        S[inner, 0, 0] = np.maximum(S[inner, 0, 0], min_stiffness * p.E0)
+        S[inner, 1, 1] = np.maximum(S[inner, 1, 1], min_stiffness * a * p.E0)
     return s0, S
 
 
@@ -171,7 +189,7 @@ def implex_path(system: System, settings, height: float, width: float,
             carry = (1 - ix.feedback) * (f_n[free] - lam * fh) if ix.feedback < 1 else None
             q_new, lam_new, f_new, res, err, Dq = _linear_step(
                 system, q, lam, _extrapolated(eps_n, de_last, de_prev, r), tau, c, scale,
-                floor, carry)
+                floor, carry, ix.min_stiffness)
             factorizations += 1
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
@@ -182,7 +200,8 @@ def implex_path(system: System, settings, height: float, width: float,
         if (err > ix.tolerance or not np.isfinite(err)) and r > 0:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
-            alt = _linear_step(system, q, lam, eps_n, tau, c, scale, floor, carry)
+            alt = _linear_step(system, q, lam, eps_n, tau, c, scale, floor, carry,
+                               ix.min_stiffness)
             factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
@@ -198,16 +217,30 @@ def implex_path(system: System, settings, height: float, width: float,
             complete = False
             break
         jump = err > ix.tolerance
-        trusted = not jump
         step += 1
         if jump:
             failures.append((step, f"implex: out of balance {err:.1%} of the peak force at "
                                    "the shortest step (a jump of the law)"))
         before = energy.external - energy.internal
+        saved = snapshot_energy(energy)
         account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
                 f_hat)
-        if jump:    # the work a marked step's out-of-balance did: what the jump released
+        # the work the out-of-balance force did in the step: a step in balance whose cells
+        # moved far (a fragment released) is a jump too (measured: one such step held 6 %
+        # of a specimen's external work)
+        residual_work = energy.external - energy.internal - before
+        if abs(residual_work) > ix.energy_tolerance * abs(energy.external) and not jump:
+            jump = True
+            failures.append((step, f"implex: the out-of-balance did {residual_work:.3g} "
+                                   "N mm/mm of work in one step (a jump)"))
+        if jump:
+            # the facets' work across a jump along the law, not the trapezoid; what is left
+            # over is what the jump released (explicit dynamics: kinetic energy, damping)
+            energy = replace_energy(energy, saved)
+            account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam,
+                         f_hat)
             jump_work += energy.external - energy.internal - before
+        trusted = not jump
         eps_new = model.kin.strains(q_new, system.points)
         de_prev, de_last = de_last, np.array(eps_new) - np.array(eps_n)
         eps_n = eps_new
@@ -269,14 +302,15 @@ def _extrapolated(eps_n, de_last, de_prev, r: float):
     return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
 
 
-def _linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None):
+def _linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
+                 min_stiffness: float = 0.0):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
     (q, lam, f_int, response, out-of-balance / scale, Dq)."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
-    s0, S = linear_law(system, eps_star)
+    s0, S = linear_law(system, eps_star, min_stiffness)
     asm.tangent(S)
     f0 = asm.internal_force(s0[:, 0], s0[:, 1])
     rhs = lam * fh - f0[free]
@@ -306,7 +340,8 @@ def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, 
     best = (q, lam, f, res, err)
     n = 0
     for _ in range(ix.corrections):
-        _, S = linear_law(system, system.model.kin.strains(q, system.points))
+        _, S = linear_law(system, system.model.kin.strains(q, system.points),
+                          ix.min_stiffness)
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])
