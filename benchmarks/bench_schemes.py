@@ -3,10 +3,11 @@ circles, seed 1, frictionless platens), each run from the same lattice in one pr
 
 - explicit dynamics (the baseline: central difference, real mass, 1 % damping);
 - IMPL-EX (one factorization per step) under lateral-expansion control, at three error
-  targets (the speed-accuracy chart);
+  targets (the speed-accuracy chart), and at its defaults to 20 % post-peak;
 - Newton with explicit softening and lateral control (the study presets before IMPL-EX).
 
-Each runs until the stress falls to 0.9 x its peak (the peak passed). Prints a Markdown table
+Each runs until the stress falls to 0.9 x its peak (the peak passed), but the one row to
+20 % post-peak. Prints a Markdown table
 (peak, its error against explicit dynamics, wall time, time ratio to explicit dynamics,
 steps, factorizations, max out-of-balance, energy residual) and writes
 docs/figures/schemes_speed_accuracy.png: peak error against wall time.
@@ -38,6 +39,7 @@ from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 
 def run(lattice, case, settings: PathSettings) -> dict:
+    """One run from scratch (its own system) with the timing of the path alone."""
     model = force_controlled(build_model(lattice, case.material.params,
                                          Loading("compression", "frictionless")))
     system = make_system(model)
@@ -47,7 +49,8 @@ def run(lattice, case, settings: PathSettings) -> dict:
                       lateral=gauge, masses=lumped_masses(lattice, settings.dynamics.density))
     wall = time.perf_counter() - t0
     system.destroy()
-    s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.9)
+    s = curve_summary(curve_rows(res.records, lattice.height, lattice.width),
+                      settings.stop_post_peak)
     return {**s, "wall": wall, "steps": res.iterations if settings.scheme ==
             "explicit_dynamics" else len(res.records), "factorizations": res.factorizations,
             "complete": res.complete, "stop": res.stop_reason}
@@ -63,6 +66,8 @@ def main() -> None:
     for target in (0.004, 0.002, 0.001):
         runs[f"IMPL-EX, target {target:.1%}"] = replace(
             base, scheme="implex", implex=ImplexSettings(target=target))
+    runs["IMPL-EX (defaults) to 20 % post-peak"] = replace(
+        base, scheme="implex", stop_post_peak=0.2)
     runs["Newton, explicit softening"] = replace(
         base, newton=NewtonSettings(softening="explicit"), relaxation_steps=300,
         max_wall_time=newton_cap)
@@ -96,7 +101,7 @@ def main() -> None:
 
     ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("wall time to 0.9 x peak after it (s)")
+    ax.set_xlabel("wall time of the run (s): to 0.9 x peak after it, or as labelled")
     ax.set_ylabel("|peak - explicit dynamics peak| (%)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)

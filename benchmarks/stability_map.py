@@ -27,14 +27,17 @@ from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
 from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
 from ldpm_implicit.mechanics.params import FacetParams  # noqa: E402
 from ldpm_implicit.solvers.driver import CONTROLS, PathSettings, follow_path  # noqa: E402
+from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
 from ldpm_implicit.solvers.newton import NewtonSettings  # noqa: E402
 from ldpm_implicit.solvers.static import make_system  # noqa: E402
 from ldpm_implicit.tessellation import grid_tessellation  # noqa: E402
 
 P = FacetParams()
 # "_explicit": the same control with explicit softening (tensile history held in the step)
+# "_implex": the same control with IMPL-EX steps; "explicit_dynamics": central difference
 METHODS = [c for c in CONTROLS] + ["arc_length_spherical", "indirect_explicit",
-                                   "dissipation_explicit"]
+                                   "dissipation_explicit", "displacement_implex",
+                                   "indirect_implex", "explicit_dynamics"]
 
 
 def chain_scene(n):
@@ -43,7 +46,7 @@ def chain_scene(n):
     gauge[3 * (chain.weak + 1) + 1], gauge[3 * chain.weak + 1] = 1.0, -1.0
 
     def build():
-        return chain.model(P), gauge, gauge, chain.height, chain.b
+        return chain.model(P), gauge, gauge, chain.height, chain.b, chain.lattice()
     return build
 
 
@@ -64,7 +67,7 @@ def lattice_scene(kind):
     def build():
         m = force_controlled(build_model(lat, P, Loading(kind, "bonded" if kind == "tension"
                                                           else "frictionless")))
-        return m, gauge, report, height, width
+        return m, gauge, report, height, width, lat
     return build
 
 
@@ -73,14 +76,18 @@ SCENES = {"chain_n3": chain_scene(3), "chain_n20": chain_scene(20),
 
 
 def run(scene, method, max_steps=400, time_limit=120.0):
-    model, gauge, report, height, width = SCENES[scene]()
+    model, gauge, report, height, width, lattice = SCENES[scene]()
     system = make_system(model)
     control = "arc_length" if method.startswith("arc_length") else method
-    control = control.removesuffix("_explicit")
+    control = control.removesuffix("_explicit").removesuffix("_implex")
     softening = "explicit" if method.endswith("_explicit") else "implicit"
-    if softening == "explicit":      # its tolerance, not the step, sets its (short) steps
-        max_steps *= 4
-    settings = PathSettings(control=control, max_steps=max_steps,
+    scheme = ("implex" if method.endswith("_implex") else
+              "explicit_dynamics" if method == "explicit_dynamics" else "newton")
+    if softening == "explicit" or scheme == "implex":   # short steps by design
+        max_steps *= 10 if scheme == "implex" else 4
+    if scheme == "explicit_dynamics":
+        control = "displacement"
+    settings = PathSettings(control=control, max_steps=max_steps, scheme=scheme,
                             newton=NewtonSettings(softening=softening),
                             arc_length="spherical" if method.endswith("spherical")
                             else "cylindrical",
@@ -95,7 +102,7 @@ def run(scene, method, max_steps=400, time_limit=120.0):
 
     try:
         res = follow_path(system, settings, height, width, gauge=gauge, lateral=report,
-                          on_step=on_step)
+                          on_step=on_step, masses=lumped_masses(lattice, 2.4e-9))
         reason = res.stop_reason
     except TimeoutError:
         res, reason = None, f"time limit {time_limit:.0f} s"
@@ -103,36 +110,32 @@ def run(scene, method, max_steps=400, time_limit=120.0):
     return res, reason, time.perf_counter() - t0
 
 
-def main():
+def main(only: list[str] | None = None):
+    """only: run these methods alone (rows to add to the table), no figures."""
+    if only:
+        for scene in SCENES:
+            for method in only:
+                res, reason, dt = run(scene, method)
+                _row(scene, method, res, reason, dt)
+        return
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     print("| scene | method | outcome | lowest post-peak load / peak | steps | iterations | "
-          "loose steps | jumps | wall (s) |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "loose steps | jumps | wall (s) | max out-of-balance |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for scene in SCENES:
         fig, ax = plt.subplots(figsize=(6, 4))
         for method in METHODS:
             res, reason, dt = run(scene, method)
-            if res is None or not res.records:
-                print(f"| {scene} | {method} | failed: {reason} | – | – | – | – | – | {dt:.1f} |")
+            if not _row(scene, method, res, reason, dt):
                 continue
             F = np.array([r.force for r in res.records])
             d = np.array([r.displacement for r in res.records])
-            k = int(np.argmax(F))
-            low = F[k:].min() / F[k]
             ok = "post-peak target" in reason
             jumps = sum(r.jump for r in res.records)
-            if "wrong branch" in reason:
-                outcome = "wrong branch (turned back onto elastic unloading)"
-            elif jumps:
-                outcome = "jump"
-            else:
-                outcome = "converged" if ok else f"failed: {reason}"
-            print(f"| {scene} | {method} | {outcome} | {low:.2f} | {len(F)} | "
-                  f"{res.iterations} | {res.loose_steps} | {jumps} | {dt:.1f} |")
             line, = ax.plot(d, F, label=method, lw=1)
             if not ok or jumps:
                 ax.plot(d[-1], F[-1], "x", color=line.get_color(), ms=8)
@@ -151,5 +154,28 @@ def main():
         plt.close(fig)
 
 
+def _row(scene, method, res, reason, dt) -> bool:
+    """Print the table row of a run; False if it has no steps."""
+    if res is None or not res.records:
+        print(f"| {scene} | {method} | failed: {reason} | – | – | – | – | – | {dt:.1f} |")
+        return False
+    F = np.array([r.force for r in res.records])
+    k = int(np.argmax(F))
+    low = F[k:].min() / F[k]
+    ok = "post-peak target" in reason
+    jumps = sum(r.jump for r in res.records)
+    if "wrong branch" in reason:
+        outcome = "wrong branch (turned back onto elastic unloading)"
+    elif jumps:
+        outcome = f"jump ({reason})" if not ok else "jump"
+    else:
+        outcome = "converged" if ok else f"failed: {reason}"
+    oob = max((r.out_of_balance for r in res.records if not r.jump and
+               np.isfinite(r.out_of_balance)), default=float("nan"))
+    print(f"| {scene} | {method} | {outcome} | {low:.2f} | {len(F)} | "
+          f"{res.iterations} | {res.loose_steps} | {jumps} | {dt:.1f} | {oob:.2%} |")
+    return True
+
+
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:] or None)

@@ -48,8 +48,9 @@ def main(out: Path) -> None:
     runs = load(out)
     print("| family | n | peak (MPa) | strain at peak (‰) | E_apparent (MPa) | "
           "post-peak energy to 20 % (N mm/mm) | softening modulus vs lateral strain (MPa) | "
-          "reached 20 % | max out-of-balance | jump steps | energy residual | complete |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "reached 20 % | max out-of-balance | jump steps | energy residual | jump work | "
+          "complete |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for fam, ss in runs.items():
         pk = stats(s["peak_stress"] for s in ss)
         ep = stats(s.get("strain_at_peak") for s in ss)
@@ -59,10 +60,12 @@ def main(out: Path) -> None:
         oob = max((s.get("max_out_of_balance") or 0.0) for s in ss)
         jumps = [s.get("jump_steps", 0) for s in ss]
         eres = [abs(s.get("energy_residual", np.nan)) for s in ss]
+        jw = [s.get("jump_work_fraction", np.nan) for s in ss]
         print(f"| {fam} | {len(ss)} | {pk[0]:.2f} ± {pk[1]:.2f} | {1e3 * ep[0]:.2f} | "
               f"{E[0]:.0f} | {W[0]:.0f} ± {W[1]:.0f} ({W[3]}) | {H[0]:.0f} ± {H[1]:.0f} "
               f"({H[3]}) | {sum(bool(s.get('reached_20pct_post_peak')) for s in ss)} | "
               f"{oob:.2%} | {min(jumps)}–{max(jumps)} | ≤ {max(eres):.1%} | "
+              f"{min(jw):+.1%} … {max(jw):+.1%} | "
               f"{sum(bool(s.get('complete')) for s in ss)} |")
     print()
     for key, label in (("peak_stress", "peak"), ("post_peak_energy", "post-peak energy"),

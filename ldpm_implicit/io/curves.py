@@ -85,7 +85,8 @@ def curve_summary(rows, stop_fraction: float = 0.2) -> dict[str, float]:
             "peak_passed": bool(post.size and post.min() <= 0.98 * stress[k]),
             "max_out_of_balance": float(unmarked.max()) if unmarked.size else None,
             "jump_steps": int(jump.sum()),
-            "energy_residual": float(residual)}
+            "energy_residual": float(residual),
+            "jump_work_fraction": float(last[13] / external) if external > 0 else 0.0}
 
 
 def post_peak_measures(stress, lateral, work, k: int, end: int | None) -> dict:
