@@ -60,8 +60,15 @@ def test_implex_balance_columns(implex):
     # every unmarked step within the tolerance, and the summary says the same
     assert np.all(oob[~jump] <= 0.01)
     assert s["max_out_of_balance"] == pytest.approx(oob[~jump].max(), rel=1e-3)
-    # a marked step is one that was out of balance (not a label on in-balance steps)
-    assert np.all(oob[jump] > 0.01)
+    # a marked step is one that was out of balance, or whose out-of-balance did more than
+    # 0.2 % of the external work (not a label on in-balance steps); unmarked steps did not
+    e = c["external_work"]
+    left = e - c["stored_energy"] - c["dissipated_energy"] - c["jump_work"]
+    step_work = np.abs(np.diff(left))
+    marked = jump[1:]
+    assert np.all(step_work[~marked] <= 0.002 * np.abs(e[1:][~marked]) + 1e-9)
+    assert np.all((oob[1:][marked] > 0.01) | (np.abs(np.diff(e - c["stored_energy"]
+                  - c["dissipated_energy"]))[marked] > 0.002 * np.abs(e[1:][marked])))
     assert s["jump_steps"] == int(jump.sum())
     # the energy residual in summary.json is the one the columns give
     e = c["external_work"][-1]
