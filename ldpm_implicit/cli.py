@@ -158,10 +158,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if case.material.law != "elastic":
         summary = {**base, **run_nonlinear(case, meso, lattice, out, progress=not args.quiet)}
         _write_json(out / "summary.json", summary)
+        exact = ""
+        if summary.get("energy_residual") is not None:
+            mob = summary.get("max_out_of_balance")
+            exact = (f"; out of balance <= {mob:.2%}" if mob is not None else "") + (
+                f", {summary['jump_steps']} marked jumps, energy residual "
+                f"{summary['energy_residual']:+.2%}")
         print(f"{case.name}: peak {summary['peak_stress']:.2f} MPa at strain "
               f"{summary['strain_at_peak']:.2e}, {summary['steps']} steps, "
               f"{summary['iterations']} iterations, {summary['wall_time_s']:.1f} s; "
-              f"{summary['stop_reason']} -> {out}")
+              f"{summary['stop_reason']}{exact} -> {out}")
         return 0
     if case.require_loading().displacement <= 0:
         raise CaseError("[loading] displacement: an elastic run needs a value > 0 (mm)")
@@ -170,6 +176,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(f"{case.name}: E_apparent = {summary['E_apparent']:.0f} MPa, nu_apparent = "
           f"{summary['nu_apparent']:.3f}, {summary['n_dofs']} DOFs, {summary['solver']} -> {out}")
     return 0
+
+
+ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its energy closed
 
 
 def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict:
@@ -265,6 +274,12 @@ def run_nonlinear(case, meso, lattice, out: Path, progress: bool = True) -> dict
         write_curve(out / "curve.csv", rows)
         save_curve_png(out / "curve.png", rows, f"{case.name} ({load.kind})")
         summary.update(curve_summary(rows, sc.stop_post_peak or 0.2))
+        # the run says where it is not exact (docs/solvers.md, "Step schemes")
+        summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
+        if not summary["energy_closed"]:
+            summary["failures"].append(
+                f"energy residual {summary['energy_residual']:+.2%} of the external work, "
+                f"over {ENERGY_TOLERANCE:.0%}")
     else:
         summary.update({"peak_stress": None, "strain_at_peak": None, "complete": False})
     system.destroy()
