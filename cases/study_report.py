@@ -24,8 +24,9 @@ def load(out: Path) -> dict[str, list[dict]]:
     for fam in FAMILIES:
         for d in sorted((out / fam).glob("seed_*")):
             s = d / "summary.json"
-            if s.exists():
-                runs.setdefault(fam, []).append(json.loads(s.read_text()))
+            data = json.loads(s.read_text()) if s.exists() else {}
+            if "stop_reason" in data:           # a finished run (not one still generating)
+                runs.setdefault(fam, []).append(data)
     return runs
 
 
