@@ -196,11 +196,14 @@ def _tension(p, sigma_t, H_t, eN, eT_total, old: FacetState, tangent, frozen: bo
         ramped = np.zeros(eN.shape, bool)
     else:
         closed = eps <= threshold
-        # above the threshold the boundary returns no faster than an elastic reload from
-        # it, so sigma is continuous in eps there (a jump from 0 to sigma_bt otherwise: a
-        # chatter of reloading points between two steps; docs/theory.md)
+        # a point reloading from closed (committed below the threshold): above it the
+        # boundary returns no faster than an elastic reload from it, so sigma is continuous
+        # in eps there (a jump from 0 to sigma_bt otherwise: a chatter of reloading points
+        # between two steps; docs/theory.md). Only there: capping every point's boundary so
+        # weakened points whose separate maxima (28) put eps_max above eps, and explicit
+        # dynamics' peak fell with the loading rate (25.6 -> 25.1 MPa, docs/benchmarks.md)
         ramp = p.E0 * (eps - threshold)
-        ramped = ~closed & (ramp < sbt)
+        ramped = ~closed & was_open & (e_committed <= threshold) & (ramp < sbt)
         sbt = np.where(ramped, ramp, sbt)
     sbt = np.where(closed, 0.0, sbt)
     # incremental elastic predictor in the effective stress (from zero after compression)
