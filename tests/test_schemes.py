@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 207 for 87 steps; 1.98 per step on a paper specimen)
+    # over 0.3 % (measured 207 for 82 steps; 1.46 per step on a paper specimen)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -75,8 +75,9 @@ def test_implex_balance_columns(implex):
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
               - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
-    # the out-of-balance work of a first-order scheme: measured 1.8 % (issue target 1 %)
-    assert abs(s["energy_residual"]) < 0.03
+    # the out-of-balance work of a first-order scheme: measured 0.13 % here, up to 1.6 %
+    # on paper specimens (docs/results.md; the issue asks for 1 %)
+    assert abs(s["energy_residual"]) < 0.01
 
 
 def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
@@ -90,7 +91,7 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
 
 
 def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.68 (IMPL-EX) and 27.68 MPa (explicit dynamics)
+    # measured 27.59 (IMPL-EX) and 27.68 MPa (explicit dynamics): -0.3 %
     assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
 
 
@@ -139,10 +140,10 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 392 -> 620 steps) moves the peak by <= 1 %
-    (measured 26.00 -> 25.91 MPa, 0.33 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.4, 0.1, 0.1 %); the peak agrees
-    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa) to 1 %.
+    error target (the step length, about halved) moves the peak by <= 1 %
+    (measured 26.03 -> 25.92 MPa, 0.40 %; 382 -> 684 steps) and the stress at lateral strains of 2, 4 and 8 x
+    the one at the peak by <= 3 % of the peak (measured 0.7, 2.0, 0.1 %); the peak agrees
+    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.2 %) to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
     lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
     from ldpm_implicit.solvers.driver import PathSettings
