@@ -203,9 +203,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     while step < settings.max_steps:
         # checked before every attempt, failed ones too (a run of cuts and damped retries
         # took 45 s past a 150 s cap)
-        if time.perf_counter() - t_start > settings.max_wall_time:
-            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
-            complete = False
+        if why := out_of_time(settings, t_start):
+            stop, complete = why, False
             break
         ctrl = control
         if viscosity > 0:
@@ -397,14 +396,30 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             # largest secant energy so far
             first[control] = tau[control] = 1e-3 * max_secant
         prev_increment = dq[free]
-        if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
-            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
-            break
-        if abs(rec.displacement) / height >= settings.max_axial_strain:
-            stop = f"maximum axial strain {settings.max_axial_strain} reached"
+        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height)
+        if reached:
+            stop = reached
             break
     return PathResult(records, stop, failures, iterations, factorizations,
                       time.perf_counter() - t_start, q, loose_steps, complete)
+
+
+def target_reached(settings: PathSettings, lam: float, peak: float, passed_peak: bool,
+                   displacement: float, height: float) -> str | None:
+    """The stop reason if a run has reached one of its targets (the post-peak fraction, the
+    axial strain), else None: the stops every scheme shares."""
+    if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
+        return f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
+    if abs(displacement) / height >= settings.max_axial_strain:
+        return f"maximum axial strain {settings.max_axial_strain} reached"
+    return None
+
+
+def out_of_time(settings: PathSettings, t_start: float) -> str | None:
+    """The stop reason of the wall-time safety stop (a run so stopped is incomplete)."""
+    if time.perf_counter() - t_start > settings.max_wall_time:
+        return f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
+    return None
 
 
 def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio, system,

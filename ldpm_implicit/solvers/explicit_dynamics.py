@@ -63,7 +63,7 @@ def explicit_path(system: System, settings, height: float, width: float,
                   on_step: Callable | None = None, masses: np.ndarray | None = None):
     """Trace the load path by explicit dynamics; ``settings`` is a driver.PathSettings
     (``dynamics`` holds this scheme's). Returns a driver.PathResult."""
-    from .driver import PathResult, StepRecord
+    from .driver import PathResult, StepRecord, out_of_time
 
     if system.assembler.size > 1:
         raise ValueError("scheme = 'explicit_dynamics' runs on one rank")
@@ -100,9 +100,8 @@ def explicit_path(system: System, settings, height: float, width: float,
     complete = True
     max_steps = int(1e8)
     while n < max_steps:
-        if n % 1000 == 0 and time.perf_counter() - t_start > settings.max_wall_time:
-            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
-            complete = False
+        if n % 1000 == 0 and (why := out_of_time(settings, t_start)):
+            stop, complete = why, False
             break
         t_mid = t + 0.5 * dt
         vel = v0 * (0.5 * (1 - np.cos(np.pi * min(t_mid, t_ramp) / t_ramp))

@@ -133,7 +133,7 @@ def implex_path(system: System, settings, height: float, width: float,
                 on_step: Callable | None = None):
     """Trace the load path with IMPL-EX steps; ``settings`` is a driver.PathSettings (its
     ``implex`` field holds the step control). Returns a driver.PathResult."""
-    from .driver import PathResult, StepRecord, _first_event
+    from .driver import PathResult, StepRecord, _first_event, out_of_time, target_reached
 
     ix: ImplexSettings = settings.implex
     t_start = time.perf_counter()
@@ -176,9 +176,8 @@ def implex_path(system: System, settings, height: float, width: float,
     stop = f"maximum number of steps ({settings.max_steps}) reached"
     complete = True
     while step < settings.max_steps:
-        if time.perf_counter() - t_start > settings.max_wall_time:
-            stop = f"wall-time limit {settings.max_wall_time:g} s reached (incomplete)"
-            complete = False
+        if why := out_of_time(settings, t_start):
+            stop, complete = why, False
             break
         scale = max(peak, floor)
         min_tau = ix.min_step * (first if step > 0 else tau)
@@ -279,11 +278,9 @@ def implex_path(system: System, settings, height: float, width: float,
                 factor = 0.5
             tau = min(max(tau * factor, min_tau), ix.max_growth * first)
         tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
-        if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
-            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
-            break
-        if abs(rec.displacement) / height >= settings.max_axial_strain:
-            stop = f"maximum axial strain {settings.max_axial_strain} reached"
+        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height)
+        if reached:
+            stop = reached
             break
     out = PathResult(records, stop, failures, step, factorizations,
                      time.perf_counter() - t_start, q)
