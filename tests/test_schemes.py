@@ -140,10 +140,11 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved) moves the peak by <= 1 %
-    (measured 26.03 -> 25.92 MPa, 0.40 %; 382 -> 684 steps) and the stress at lateral strains of 2, 4 and 8 x
+    error target (the step length, about halved: 382 -> 684 steps) moves the peak by <= 1 %
+    (measured 26.03 -> 25.92 MPa, 0.40 %) and the stress at lateral strains of 2, 4 and 8 x
     the one at the peak by <= 3 % of the peak (measured 0.7, 2.0, 0.1 %); the peak agrees
-    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.2 %) to 1 %.
+    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.2 %)
+    to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
     lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
     from ldpm_implicit.solvers.driver import PathSettings
