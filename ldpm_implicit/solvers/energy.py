@@ -47,11 +47,6 @@ def snapshot_energy(energy: Energy) -> Energy:
     return out
 
 
-def replace_energy(energy: Energy, saved: Energy) -> Energy:
-    """The sums as they were in ``saved``."""
-    return snapshot_energy(saved)
-
-
 def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
              viscosity: float = 0.0) -> None:
     """Add a converged step from (q, lam, f_old, system.state) to ``result`` to the sums."""

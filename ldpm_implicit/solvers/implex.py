@@ -1,27 +1,22 @@
-"""IMPL-EX steps: one factorization and one linear solve per load step (Oliver, Huespe & Cante
-2008), every step checked against the full law.
+"""IMPL-EX steps: about one factorization and one linear solve per load step (Oliver, Huespe
+& Cante 2008), every step checked against the full law (docs/solvers.md, "Step schemes").
 
-Within a step each computational point answers with a stress that is *linear* in its strains:
+Within a step each computational point answers with a stress linear in its strains,
+s~(e) = s0 + S (e - e_n) (``linear_law``): its branch and slope taken at the extrapolated
+strains e* = e_n + r De_n (r = this step / the last; e_n where the point's last two
+increments alternate): the secant of the extrapolated damage on the tensile boundary, the
+elastic stiffness inside it, the secant to the boundary at an open gap, the law's consistent
+tangent in compression and friction. The step's problem K(S) Dq = (lambda + Dl) f_hat -
+f~(q_n) + (1 - feedback) R_n, c . Dq = tau, is one factorization and two solves, the
+constraint met exactly (R_n: the last step's out-of-balance of the full law).
 
-    s~(e) = s_n + S_n (e - e_n) + r (Ds_n - S_n De_n),        r = this step / the last step,
-
-s_n, e_n the committed stresses and strains, Ds_n, De_n the last step's increments and S_n the
-secant stiffness of the committed state (positive semi-definite: facet_law's "secant"). The
-bracket is the last step's inelastic stress increment, the part the secant did not give; it
-is extrapolated, so a point that goes on as it did in the last step follows its law exactly,
-whatever S_n, and every internal variable (tensile maxima, compressive yield, friction slip,
-the k_t switch, the tension-compression switch) enters the step only through its last
-increment. The step's problem is linear: with the path constraint c . Dq = tau it is solved
-exactly by three back-substitutions of one factorization, and its solution is affine in tau,
-so a shorter step costs a law evaluation, not a solve.
-
-After the solve, the full law is evaluated at the new displacements from the committed state
-and committed (the "implicit" half). Its out-of-balance force ||f_int - lambda f_hat||_inf
-over the free DOFs, relative to the largest load so far, is the step's error: a step over
-``tolerance`` is shortened (to the length the error's second-order growth predicts) down to
-``min_step`` x the control's first step; a step still over it there is a jump of the law
-itself and is accepted *marked* (``jump``), never silently. The next step starts from the
-committed full-law forces, so an out-of-balance force is corrected, not carried.
+After the solve the full law is evaluated from the committed state and committed. Its
+out-of-balance ||f_int - lambda f_hat||_inf over the free DOFs, relative to the largest load
+so far, is the step's error: over ``tolerance`` the step is shortened while that helps (to
+``min_step`` x the control's first step) and tried once without extrapolation; over
+``correct_above`` a few secant iterations on the full law follow; a step still over the
+tolerance, or whose out-of-balance did more than ``energy_tolerance`` of the external work,
+is accepted *marked* (``jump``) with its work booked as ``jump_work``, never silently.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
@@ -44,7 +39,6 @@ from .energy import (
     account,
     account_path,
     elastic_energy,
-    replace_energy,
     snapshot_energy,
 )
 from .linear import SolverError
@@ -65,7 +59,7 @@ class ImplexSettings:
     feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
     energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
     min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
-    extrapolate: bool = True         # the last step's inelastic increment extrapolated
+    extrapolate: bool = True         # the branch taken at the extrapolated strains
 
 
 def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
@@ -235,7 +229,7 @@ def implex_path(system: System, settings, height: float, width: float,
         if jump:
             # the facets' work across a jump along the law, not the trapezoid; what is left
             # over is what the jump released (explicit dynamics: kinetic energy, damping)
-            energy = replace_energy(energy, saved)
+            energy = snapshot_energy(saved)        # the sums before this step
             account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam,
                          f_hat)
             jump_work += energy.external - energy.internal - before
