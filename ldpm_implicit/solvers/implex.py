@@ -199,8 +199,8 @@ def implex_path(system: System, settings, height: float, width: float,
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
         if err > ix.correct_above and np.isfinite(err):
-            # at the shortest step and still out of balance: a jump of the law; correct
-            # it with a few secant iterations on the full law (each one factorization)
+            # a few secant iterations on the full law (each one factorization), the branch
+            # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
                                                           err, c, ix, scale, floor)
             factorizations += n
@@ -212,8 +212,8 @@ def implex_path(system: System, settings, height: float, width: float,
         jump = err > ix.tolerance
         step += 1
         if jump:
-            failures.append((step, f"implex: out of balance {err:.1%} of the peak force at "
-                                   "the shortest step (a jump of the law)"))
+            failures.append((step, f"implex: out of balance {err:.1%} of the peak force "
+                                   "after shorter steps and corrections (a jump)"))
         before = energy.external - energy.internal
         saved = snapshot_energy(energy)
         account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
