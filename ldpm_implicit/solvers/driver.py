@@ -400,8 +400,10 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         if reached:
             stop = reached
             break
+    # the step cap is a safety stop, not a target: a run that hit it is incomplete
     return PathResult(records, stop, failures, iterations, factorizations,
-                      time.perf_counter() - t_start, q, loose_steps, complete)
+                      time.perf_counter() - t_start, q, loose_steps,
+                      complete and not stop.startswith("maximum number of steps"))
 
 
 def target_reached(settings: PathSettings, lam: float, peak: float, passed_peak: bool,

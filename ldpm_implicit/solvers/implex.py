@@ -59,6 +59,7 @@ class ImplexSettings:
     feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
     energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
     min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
+    diverged: float = 0.1            # out-of-balance at which a run stops as diverged
     extrapolate: bool = True         # the branch taken at the extrapolated strains
 
 
@@ -205,8 +206,12 @@ def implex_path(system: System, settings, height: float, width: float,
                                                           err, c, ix, scale, floor)
             factorizations += n
             corrections += n
-        if not np.isfinite(err):
-            stop = f"step {step + 1}: the step's solution is not finite"
+        if not np.isfinite(err) or err > ix.diverged:
+            # no balance to mark any more: the path ran away (measured: a paper specimen's
+            # load went to 3.4 x its peak through marked steps); stop, keep what is sound
+            stop = (f"step {step + 1}: the step's solution is not finite" if not
+                    np.isfinite(err) else f"step {step + 1}: out of balance {err:.0%} of the "
+                    "peak force after corrections: the path diverged (incomplete)")
             complete = False
             break
         jump = err > ix.tolerance
@@ -278,7 +283,8 @@ def implex_path(system: System, settings, height: float, width: float,
             break
     out = PathResult(records, stop, failures, step, factorizations,
                      time.perf_counter() - t_start, q)
-    out.complete = complete
+    # the step cap is a safety stop, not a target: a run that hit it is incomplete
+    out.complete = complete and not stop.startswith("maximum number of steps")
     out.iterations = step + corrections
     return out
 
