@@ -57,11 +57,21 @@ def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
     energy.internal += internal
     if viscosity > 0:       # what the facets did not take went into the damping
         energy.viscous += external - internal
-    old, new = system.state, result.state
     w = system.model.kin.weight[system.points]
-    work = w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)
+    _book_dissipation(energy, system, _point_work(w, system.state, result.state),
+                      result.state)
+
+
+def _point_work(w, old, new) -> np.ndarray:
+    """Work per point (N mm per mm) of the trapezoid of the stresses over old -> new."""
+    return w * 0.5 * ((old.sigma_N + new.sigma_N) * (new.eps_N - old.eps_N)
                       + (old.sigma_T + new.sigma_T) * (new.eps_T - old.eps_T))
-    d = work - (elastic_energy(system, new) - elastic_energy(system, old))
+
+
+def _book_dissipation(energy: Energy, system: System, work, new) -> None:
+    """Add a step's facet work less its change of stored energy (from system.state to
+    ``new``) to the tension or compression dissipation of each point."""
+    d = work - (elastic_energy(system, new) - elastic_energy(system, system.state))
     tension = new.eps_N > 0
     energy.tension += np.where(tension, d, 0.0)
     energy.compression += np.where(tension, 0.0, d)
@@ -95,11 +105,7 @@ def account_path(energy: Energy, system: System, result, q, lam, f_hat,
         t = k / substeps
         eps = tuple(a + t * (b - a) for a, b in zip(e0, e1))
         new = evaluate(model, eps, state, pts, "none").state
-        work += w * 0.5 * ((state.sigma_N + new.sigma_N) * (new.eps_N - state.eps_N)
-                           + (state.sigma_T + new.sigma_T) * (new.eps_T - state.eps_T))
+        work += _point_work(w, state, new)
         state = new
     energy.internal += system.assembler.sum_over_ranks(work.sum())
-    d = work - (elastic_energy(system, result.state) - elastic_energy(system, system.state))
-    tension = result.state.eps_N > 0
-    energy.tension += np.where(tension, d, 0.0)
-    energy.compression += np.where(tension, 0.0, d)
+    _book_dissipation(energy, system, work, result.state)

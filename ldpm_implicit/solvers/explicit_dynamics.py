@@ -78,9 +78,9 @@ def explicit_path(system: System, settings, height: float, width: float,
     report = lateral if lateral is not None else gauge
     w_max = _omega_max(system, masses, dyn)
     dt = ds.safety * 2.0 / w_max
-    # axial period of the elastic lattice: c from the lattice modulus E0 (1 + alpha) / ...
-    # measured here from the affine modulus of an elastic static step would cost a solve;
-    # E0 bounds it from above, so T is at most as long as the real one (a faster loading)
+    # axial period from the ideal network's affine modulus 2 E0 (1 + alpha) / (3 + alpha)
+    # (docs/theory.md), an upper bound of the lattice's (measuring it costs a solve): T is at
+    # most the real one, so the loading is if anything faster than periods_per_permil says
     E = model.params.E0 * 2 * (1 + model.params.alpha) / (3 + model.params.alpha)
     period = 2 * height / np.sqrt(E / ds.density)
     v0 = 1e-3 * height / (ds.periods_per_permil * period)
