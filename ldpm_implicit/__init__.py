@@ -2,9 +2,14 @@
 
 Pipeline (each stage a function over numpy arrays with dataclasses in and out):
 geometry (aggregates, placement) -> tessellation -> mechanics -> solvers -> io/cases.
+The public API (docs/api.md): Case, generate, tessellate, run, study, Result, StudyResult,
+CaseError.
 """
 
+from .api import Result, StudyResult, generate, run, study, tessellate
+from .config import Case
 from .errors import CaseError
 
-__all__ = ["CaseError"]
+__all__ = ["Case", "CaseError", "Result", "StudyResult", "generate", "run", "study",
+           "tessellate"]
 __version__ = "0.1.0"

@@ -7,6 +7,10 @@ them. Lengths are in mm, area fractions are plain numbers in (0, 1). Every inval
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import hashlib
+import json
 import math
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -160,6 +164,38 @@ class Case:
     loading: LoadingCase | None = None
     solver: SolverConfig = field(default_factory=SolverConfig)
     source: Path | None = field(default=None, compare=False)
+    data: dict | None = field(default=None, compare=False, repr=False)   # the mapping read
+
+    @classmethod
+    def load(cls, path: str | Path, overrides: dict | None = None) -> Case:
+        """A case file, validated, with ``overrides`` (dotted keys: {"specimen.width": 40.0})
+        applied first and checked exactly as the file is (one-line CaseErrors)."""
+        path = Path(path)
+        data = apply_overrides(load_toml(path, "case file"), overrides)
+        return replace(parse_case(data, default_name=path.stem), source=path)
+
+    @classmethod
+    def from_dict(cls, mapping: dict, overrides: dict | None = None,
+                  name: str = "case") -> Case:
+        """A case from a mapping laid out as the case file (``Case.load``'s checks)."""
+        if not isinstance(mapping, dict):
+            raise CaseError(f"case: expected a mapping of tables, got {type(mapping).__name__}")
+        return parse_case(apply_overrides(mapping, overrides), default_name=name)
+
+    def inputs_hash(self, stage: str = "run") -> str:
+        """A hash of the inputs that make this stage's outputs: "particles" (seed, specimen,
+        aggregates), "lattice" (and the tessellation), "run" (and material, loading,
+        solver; not the wall-time cap, a safety stop). Cached outputs are reused only
+        when it matches."""
+        parts = {"seed": self.seed, "specimen": self.specimen, "aggregates": self.aggregates}
+        if stage in ("lattice", "run"):
+            parts["tessellation"] = self.tessellation
+            parts["spacing_mm"] = self.spacing()
+        if stage == "run":
+            parts.update(material=self.material, loading=self.loading,
+                         solver=replace(self.solver, max_wall_time=0.0))
+        text = json.dumps(_plain(parts), sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
 
     def require_loading(self) -> LoadingCase:
         if self.loading is None:
@@ -191,11 +227,41 @@ DEFAULTS = {
 
 
 # --------------------------------------------------------------------------- readers
-def read_case(path: str | Path) -> Case:
+def read_case(path: str | Path, overrides: dict | None = None) -> Case:
     """Read and validate a case file; raises CaseError on any problem."""
-    path = Path(path)
-    case = parse_case(load_toml(path, "case file"), default_name=path.stem)
-    return replace(case, source=path)
+    return Case.load(path, overrides)
+
+
+def apply_overrides(data: dict, overrides: dict | None) -> dict:
+    """A copy of ``data`` with each dotted key of ``overrides`` set ("solver.control")."""
+    out = copy.deepcopy(data)
+    for key, value in (overrides or {}).items():
+        parts = key.split(".") if isinstance(key, str) else []
+        if not parts or not all(parts):
+            raise CaseError(f"overrides: {key!r}: expected a dotted key such as "
+                            "'specimen.width'")
+        table = out
+        for k, part in enumerate(parts[:-1]):
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise CaseError(f"overrides: {key}: {'.'.join(parts[:k + 1])} is a value, "
+                                "not a table")
+        table[parts[-1]] = copy.deepcopy(value)
+    return out
+
+
+def _plain(obj):
+    """Dataclasses, tuples and floats as JSON-ready values (a stable text to hash)."""
+    if dataclasses.is_dataclass(obj):
+        return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
+                if f.compare}
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, float):
+        return repr(obj)
+    return obj
 
 
 def parse_case(data: dict, default_name: str = "case") -> Case:
@@ -213,7 +279,7 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
     root.used.add("loading")
     solver = _parse_solver(root.table("solver"))
     root.finish()
-    return Case(name, seed, specimen, aggregates, tess, material, loading, solver)
+    return Case(name, seed, specimen, aggregates, tess, material, loading, solver, data=data)
 
 
 def _parse_material(t: Table) -> Material:

@@ -13,12 +13,16 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .errors import CaseError
+from .io.files import output_dir, read_json, replacing, write_json, write_text, write_with
+from .io.progress import Progress
 from .tomltable import Table, load_toml
 
 
@@ -44,6 +48,11 @@ def read_study(path: str | Path) -> Study:
     if not seeds or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0
                             for s in seeds):
         raise CaseError("seeds: must be a non-empty array of integers >= 0")
+    for what, values in (("seeds", seeds), ("families", families)):
+        dup = sorted({v for v in values if values.count(v) > 1})
+        if dup:
+            raise CaseError(f"{what}: {', '.join(map(str, dup))} given twice (each specimen "
+                            "has one folder)")
     case_dir = path.parent / t.get("case_dir", str, ".")
     prefix = t.get("prefix", str, "")
     for fam in families:
@@ -104,61 +113,124 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
             if summary.exists() and case.exists() and case.read_text() != text:
                 # the case changed since that run: run it again, keeping the old summary
                 summary.replace(d / "summary.previous.json")
-            case.write_text(text)
+            write_text(case, text)
             jobs.append((fam, seed, d))
     return jobs
 
 
-def _run_one(job) -> tuple[str, int, str]:
+RESUMABLE = ("running", "interrupted", "stopped")
+
+
+def _watch_parent() -> None:
+    """In a worker: exit as soon as the study's process is gone (kill -9 of the parent left
+    workers writing for ~20 s, one for ever)."""
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
+
+
+def _run_one(job) -> tuple[str, int, str, dict]:
+    """One specimen, isolated: any failure is its result, never the study's end."""
     fam, seed, d = job
-    from .cli import main
+    from .api import run
+    from .config import Case
 
-    code = main(["run", str(d / "case.toml"), "-o", str(d), "-q"])
-    return fam, seed, "ok" if code == 0 else f"exit code {code}"
+    t0 = time.perf_counter()
+    try:
+        case = Case.load(d / "case.toml")
+        # a specimen stopped or killed mid-run continues from its checkpoint
+        resumable = (d / "checkpoint.pkl").exists() and (read_json(d / "summary.json") or {}
+                                                          ).get("status") in RESUMABLE
+        try:
+            res = run(case, d, resume=resumable, overwrite=not resumable)
+        except CaseError:
+            if not resumable:
+                raise
+            res = run(case, d, overwrite=True)        # a checkpoint of other inputs
+        s = res.summary
+        status = "ok" if s.get("status") == "finished" else \
+            f"{s.get('status')}: {s.get('stop_reason')}"
+    except Exception as exc:       # a failure of one specimen is recorded, not raised
+        s, status = {}, f"failed: {type(exc).__name__}: {exc}"
+        prev = read_json(d / "summary.json") or {}
+        write_json(d / "summary.json", {**prev, "status": "failed", "complete": False,
+                                        "stop_reason": status})
+    return fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}
 
 
-def run_study(path: str | Path, out: str | Path) -> dict:
-    """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}."""
+def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict:
+    """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}.
+    A specimen is done when its summary says it finished (or failed with a reason); a
+    damaged, partial or interrupted one is run again."""
     study = read_study(path)
-    out = Path(out)
+    out = output_dir(out)
     jobs = specimen_cases(study, out)
     todo = [j for j in jobs if not _done(j[2])]
     failed = []
+    bar = Progress(f"study {study.name}", total=len(todo), unit="specimen", enabled=progress)
     if todo:
         ctx = multiprocessing.get_context("spawn")      # PETSc must start in each process
-        with ctx.Pool(min(study.processes, len(todo))) as pool:
-            for fam, seed, status in pool.imap_unordered(_run_one, todo):
-                print(f"{fam} seed {seed}: {status}", flush=True)
+        with ctx.Pool(min(study.processes, len(todo)), initializer=_watch_parent) as pool:
+            for fam, seed, status, s in pool.imap_unordered(_run_one, todo):
+                peak = s.get("peak_stress")
+                bar.line(f"{fam} seed {seed}: {status}; peak "
+                         f"{'-' if peak is None else f'{peak:.2f} MPa'}, reached 20 %: "
+                         f"{'yes' if s.get('reached_20pct_post_peak') else 'no'}, "
+                         f"{s['wall_time_s']:.0f} s")
+                bar.update()
                 if status != "ok":
                     failed.append(f"{fam} seed {seed}: {status}")
+    bar.close()
     write_study_outputs(study, out, jobs)
     return {"ran": len(todo), "skipped": len(jobs) - len(todo), "failed": failed}
 
 
 def _done(d: Path) -> bool:
-    s = d / "summary.json"
-    return s.exists() and "stop_reason" in json.loads(s.read_text())
+    s = read_json(d / "summary.json")
+    if s is None or "stop_reason" not in s or s.get("status") in RESUMABLE:
+        return False
+    return s.get("status") == "failed" or read_curve_safe(d / "curve.csv") is not None
+
+
+def read_curve_safe(path: Path):
+    """curve.csv's columns, or None when it is missing or damaged."""
+    from .io.curves import read_curve
+
+    try:
+        c = read_curve(path)
+    except (OSError, ValueError, IndexError):
+        return None
+    return c if c and len(c.get("step", [])) else None
 
 
 def write_study_outputs(study: Study, out: Path, jobs) -> None:
-    from .io.curves import read_curve
     from .io.particles import read_particles
     from .io.plots import _pyplot, draw_mesostructure, save_cracks
 
-    rows, curves = [], {}
+    rows, curves, specimens = [], {}, []
     for fam, seed, d in jobs:
-        if not _done(d):
+        s = read_json(d / "summary.json") or {}
+        specimens.append((fam, seed, s))
+        c = read_curve_safe(d / "curve.csv")
+        if not _done(d) or s.get("status") == "failed" or c is None:
             continue
-        s = json.loads((d / "summary.json").read_text())
-        curves.setdefault(fam, []).append(read_curve(d / "curve.csv"))
+        curves.setdefault(fam, []).append(c)
         rows.append((fam, seed, s))
-    with open(out / "study.csv", "w") as fh:
+    _write_specimens(out / "specimens.csv", specimens)
+    failed = {fam: sum(1 for f, _, s in specimens if f == fam and s.get("status") == "failed")
+              for fam in study.families}
+    with replacing(out / "study.csv") as tmp, open(tmp, "w") as fh:
         # peaks average only the specimens whose peak was passed (a run stopped while the
         # load still rose has a last step, not a peak); complete: reached its target
         fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
                  "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean,peak_passed,"
                  "complete,post_peak_energy_mean,post_peak_energy_std,"
-                 "softening_modulus_lateral_mean,softening_modulus_lateral_std\n")
+                 "softening_modulus_lateral_mean,softening_modulus_lateral_std,failed\n")
         for fam in study.families:
             ss = [s for f, _, s in rows if f == fam]
             if not ss:
@@ -179,7 +251,7 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
                      f"{np.mean(col('E_apparent')):.5g},{len(passed)},"
                      f"{int(sum(bool(x.get('complete', True)) for x in ss))},"
                      f"{_mean_std(col('post_peak_energy'))},"
-                     f"{_mean_std(col('softening_modulus_lateral'))}\n")
+                     f"{_mean_std(col('softening_modulus_lateral'))},{failed[fam]}\n")
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for fam, cs in curves.items():
@@ -194,7 +266,7 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
     ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "mean_curves.png", dpi=150)
+    write_with(out / "mean_curves.png", lambda t: fig.savefig(t, dpi=150))
     plt.close(fig)
     firsts = [(fam, d) for fam in study.families for f, _, d in jobs
               if f == fam and _done(d)][::1]
@@ -215,10 +287,23 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         for ax, (fam, meso) in zip(axes[0], mesos):
             draw_mesostructure(ax, meso, fam)
         fig.tight_layout()
-        fig.savefig(out / "mesostructures.png", dpi=180)
+        write_with(out / "mesostructures.png", lambda t: fig.savefig(t, dpi=180))
         plt.close(fig)
     if panels:
         save_cracks(out / "failure_patterns.png", panels)
+
+
+def _write_specimens(path: Path, specimens) -> None:
+    """One row per specimen: its status and, for a failed or unfinished one, the reason."""
+    cols = ("peak_stress", "strain_at_peak", "reached_20pct_post_peak", "complete",
+            "max_out_of_balance", "energy_residual", "steps", "wall_time_s")
+    lines = ["family,seed,status," + ",".join(cols) + ",reason"]
+    for fam, seed, s in specimens:
+        vals = ["" if s.get(k) is None else str(s.get(k)) for k in cols]
+        reason = "" if s.get("status") == "finished" else str(s.get("stop_reason", "not run"))
+        lines.append(f"{fam},{seed},{s.get('status', 'not run')}," + ",".join(vals)
+                     + "," + json.dumps(reason))
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def _mean_std(values: np.ndarray) -> str:

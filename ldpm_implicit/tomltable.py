@@ -22,8 +22,14 @@ def load_toml(path: str | Path, what: str = "case file") -> dict:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise CaseError(f"{path}: {what} not found") from None
+    except IsADirectoryError:
+        raise CaseError(f"{path}: is a directory, not a {what}") from None
+    except UnicodeDecodeError:
+        raise CaseError(f"{path}: not a text file in UTF-8 (a {what} is TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise CaseError(f"{path}: cannot read the {what} ({exc.strerror})") from None
 
 _MISSING = object()
 

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_text, write_with
+
 CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
                  "dissipated_energy", "external_work", "iterations", "control", "viscous_work",
                  "stored_energy", "kinetic_energy", "out_of_balance", "jump", "jump_work")
@@ -20,23 +22,32 @@ CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = plat
              "jump_work: the out-of-balance work of those steps (what the jumps released)")
 
 
+START_ROW = (0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0, 0.0)
+
+
+def record_row(r, height: float, width: float) -> tuple:
+    """curve.csv's row of one converged step (a driver.StepRecord)."""
+    return (r.step, r.displacement / height, r.force / width, r.gauge / width,
+            r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
+            r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump), r.jump_work)
+
+
 def curve_rows(records, height: float, width: float) -> list[tuple]:
     """One row per converged step, after a row for the unloaded start (step 0)."""
-    start = [(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0, 0.0)] \
-        if records else []
-    return start + [(r.step, r.displacement / height, r.force / width, r.gauge / width,
-                     r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
-                     r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump), r.jump_work)
-                    for r in records]
+    start = [START_ROW] if records else []
+    return start + [record_row(r, height, width) for r in records]
+
+
+def format_row(r) -> str:
+    return (f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
+            f"{r[6]},{r[7]},{r[8]:.8g},{r[9]:.8g},{r[10]:.8g},{r[11]:.4g},{r[12]},"
+            f"{r[13]:.8g}\n")
 
 
 def write_curve(path: str | Path, rows) -> None:
-    with open(path, "w") as fh:
-        fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
-        for r in rows:
-            fh.write(f"{r[0]},{r[1]:.8g},{r[2]:.8g},{r[3]:.8g},{r[4]:.8g},{r[5]:.8g},"
-                     f"{r[6]},{r[7]},{r[8]:.8g},{r[9]:.8g},{r[10]:.8g},{r[11]:.4g},{r[12]},"
-                     f"{r[13]:.8g}\n")
+
+    write_text(path, CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n"
+               + "".join(format_row(r) for r in rows))
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:
@@ -122,5 +133,5 @@ def save_curve_png(path: str | Path, rows, title: str = "") -> None:
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(path, dpi=150)
+    write_with(path, lambda t: fig.savefig(t, dpi=150))
     plt.close(fig)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..tessellation.lattice import Lattice
 from ..tessellation.quality import cell_polygons
+from .files import write_with
 
 FACETS_HEADER = "i,j,x,y,nx,ny,length,lij"
 
@@ -17,8 +18,8 @@ def write_facets_csv(path: str | Path, lattice: Lattice) -> None:
     cells = lattice.point_cells
     data = np.column_stack([cells, lattice.point_xy, lattice.point_normal, lattice.point_length,
                             lattice.lij[lattice.point_facet]])
-    np.savetxt(path, data, delimiter=",", header=FACETS_HEADER, comments="",
-               fmt=["%d", "%d"] + ["%.10g"] * 6)
+    write_with(path, lambda t: np.savetxt(t, data, delimiter=",", header=FACETS_HEADER,
+                                          comments="", fmt=["%d", "%d"] + ["%.10g"] * 6))
 
 
 def polygon_blocks(lattice: Lattice):
@@ -47,9 +48,9 @@ def write_cells_vtu(path: str | Path, lattice: Lattice) -> None:
 
     points, cells, ids = polygon_blocks(lattice)
     cid = [i.astype(float) for i in ids]
-    meshio.Mesh(points, cells, cell_data={"cell_id": cid, "aggregate_id": cid,
-                                          "area": [lattice.cell_area[i] for i in ids]}
-                ).write(str(path))
+    mesh = meshio.Mesh(points, cells, cell_data={"cell_id": cid, "aggregate_id": cid,
+                                                 "area": [lattice.cell_area[i] for i in ids]})
+    write_with(path, lambda t: mesh.write(str(t)))
 
 
 def write_facets_vtu(path: str | Path, lattice: Lattice) -> None:
@@ -62,6 +63,7 @@ def write_facets_vtu(path: str | Path, lattice: Lattice) -> None:
     pieces, pc = pieces[keep], pc[keep]
     pts = np.column_stack([pieces.reshape(-1, 2), np.zeros(2 * len(pieces))])
     lines = np.arange(len(pts)).reshape(-1, 2)
-    meshio.Mesh(pts, [("line", lines)], cell_data={
+    mesh = meshio.Mesh(pts, [("line", lines)], cell_data={
         "i": [pc[:, 0].astype(float)], "j": [pc[:, 1].astype(float)],
-        "platen": [(pc[:, 1] < 0).astype(float)]}).write(str(path))
+        "platen": [(pc[:, 1] < 0).astype(float)]})
+    write_with(path, lambda t: mesh.write(str(t)))

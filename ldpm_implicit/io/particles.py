@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import CaseError
 from ..geometry.placement import Mesostructure
+from .files import write_with
 
 HEADER = "id,x,y,a,b,m,angle"
 
@@ -16,8 +17,8 @@ def write_particles(path: str | Path, meso: Mesostructure) -> None:
     """a <= b are the unenlarged semi-axes; angle is the major axis from +x."""
     data = np.column_stack([np.arange(meso.n), meso.x, meso.y, meso.a, meso.b, meso.m,
                             meso.angle])
-    np.savetxt(path, data, delimiter=",", header=HEADER, comments="",
-               fmt=["%d"] + ["%.17g"] * 6)
+    write_with(path, lambda t: np.savetxt(t, data, delimiter=",", header=HEADER,
+                                          comments="", fmt=["%d"] + ["%.17g"] * 6))
 
 
 def read_particles(path: str | Path, width: float, height: float) -> Mesostructure:

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..geometry.placement import Mesostructure
 from ..geometry.superellipse import boundary
+from .files import write_with
 
 
 def _pyplot():
@@ -47,7 +48,7 @@ def save_mesostructure(path: str | Path, meso: Mesostructure, title: str = "") -
     fig, ax = plt.subplots(figsize=(3.2, 3.2 * meso.height / meso.width * 0.9 + 0.4))
     draw_mesostructure(ax, meso, title or f"{meso.n} particles, {100 * meso.fraction:.1f} %")
     fig.tight_layout()
-    fig.savefig(path, dpi=200)
+    write_with(path, lambda t: fig.savefig(t, dpi=200))
     plt.close(fig)
 
 
@@ -61,7 +62,7 @@ def save_mesostructure_grid(path: str | Path, mesos: Sequence[Mesostructure],
     for ax, meso, title in zip(axes[0], mesos, titles):
         draw_mesostructure(ax, meso, title)
     fig.tight_layout()
-    fig.savefig(path, dpi=200)
+    write_with(path, lambda t: fig.savefig(t, dpi=200))
     plt.close(fig)
 
 
@@ -103,7 +104,7 @@ def save_tessellation(path: str | Path, meso: Mesostructure, lattices, titles) -
         draw_lattice(axes[1, k], meso, lat, f"{title}: lower-left {side:.0f} mm",
                      window=(-1, -1, side, side))
     fig.tight_layout()
-    fig.savefig(path, dpi=220)
+    write_with(path, lambda t: fig.savefig(t, dpi=220))
     plt.close(fig)
 
 
@@ -136,5 +137,5 @@ def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
         ax.set_yticks([])
         ax.set_title(title, fontsize=9)
     fig.colorbar(lc, ax=axes[0].tolist(), shrink=0.7, label="crack opening (mm)")
-    fig.savefig(path, dpi=180)
+    write_with(path, lambda t: fig.savefig(t, dpi=180))
     plt.close(fig)

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .files import write_text, write_with
 from .lattice_io import polygon_blocks
 
 
@@ -19,7 +20,8 @@ def write_displacements_vtu(path: str | Path, lattice, q: np.ndarray) -> None:
     data = {"u": [u[s] for s in ids], "v": [v[s] for s in ids], "theta": [th[s] for s in ids],
             "displacement": [np.column_stack([u[s], v[s], 0 * u[s]]) for s in ids],
             "cell_id": [s.astype(float) for s in ids]}
-    meshio.Mesh(points, cells, cell_data=data).write(str(path))
+    mesh = meshio.Mesh(points, cells, cell_data=data)
+    write_with(path, lambda t: mesh.write(str(t)))
 
 
 def facet_fields(model, lattice, state) -> dict[str, np.ndarray]:
@@ -43,14 +45,14 @@ def write_facet_fields_vtu(path: str | Path, lattice, fields: dict[str, np.ndarr
     segs = lattice.half_segments()
     pts = np.column_stack([segs.reshape(-1, 2), np.zeros(2 * len(segs))])
     lines = np.arange(len(pts)).reshape(-1, 2)
-    meshio.Mesh(pts, [("line", lines)],
-                cell_data={k: [np.asarray(v, dtype=float)] for k, v in fields.items()}
-                ).write(str(path))
+    mesh = meshio.Mesh(pts, [("line", lines)],
+                       cell_data={k: [np.asarray(v, dtype=float)] for k, v in fields.items()})
+    write_with(path, lambda t: mesh.write(str(t)))
 
 
 def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
     """A ParaView collection of (time, file) entries."""
     rows = "\n".join(f'    <DataSet timestep="{t:.10g}" part="0" file="{f}"/>'
                      for t, f in entries)
-    Path(path).write_text('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
-                          f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+    write_text(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+               f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..geometry.placement import Mesostructure
 from ..geometry.superellipse import boundary
+from .files import write_with
 
 
 def write_mesostructure_vtu(path: str | Path, meso: Mesostructure, n_vertices: int = 64) -> None:
@@ -21,4 +22,4 @@ def write_mesostructure_vtu(path: str | Path, meso: Mesostructure, n_vertices: i
             "angle": meso.angle, "area": meso.areas}
     mesh = meshio.Mesh(points, [("polygon", cells)],
                        cell_data={k: [np.asarray(v, dtype=float)] for k, v in data.items()})
-    mesh.write(str(path))
+    write_with(path, lambda t: mesh.write(str(t)))

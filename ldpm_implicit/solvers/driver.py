@@ -53,6 +53,13 @@ from .newton import NewtonSettings, linearly_implicit_step, newton_step
 from .static import System, respond, solve_free
 
 CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
+# the Newton loop's state between two steps: what a checkpoint keeps, a resumed run restores
+NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "records",
+               "failures", "tau", "first", "control", "psi", "prev_increment", "peak",
+               "passed_peak", "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
+               "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
+               "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
+               "out_of_balance_step", "gauge", "state", "held")
 
 
 @dataclass(frozen=True)
@@ -130,21 +137,28 @@ class PathResult:
 
 def follow_path(system: System, settings: PathSettings, height: float, width: float,
                 gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                on_step: Callable | None = None, masses: np.ndarray | None = None
+                on_step: Callable | None = None, masses: np.ndarray | None = None,
+                on_checkpoint: Callable | None = None, resume: dict | None = None
                 ) -> PathResult:
     """Trace the load path of ``system`` (top platen loaded by a force, see controls.py).
 
     gauge: DOF combination for indirect control; lateral: the gauge reported each step
     (default: the control gauge). on_step(record, q, state) runs after each converged step.
-    masses: lumped masses per DOF (explicit dynamics)."""
+    masses: lumped masses per DOF (explicit dynamics). on_checkpoint(loop) runs at the end
+    of each step with the loop's state (a dict a checkpoint pickles); ``resume``: such a
+    dict, the run continues from it exactly as it would have without the stop."""
+    if resume is not None and system.assembler.size > 1:
+        raise ValueError("a run on several MPI ranks cannot be resumed (rank-local state)")
     if settings.scheme == "explicit_dynamics":
         from .explicit_dynamics import explicit_path
 
-        return explicit_path(system, settings, height, width, gauge, lateral, on_step, masses)
+        return explicit_path(system, settings, height, width, gauge, lateral, on_step, masses,
+                             on_checkpoint, resume)
     if settings.scheme == "implex":
         from .implex import implex_path
 
-        return implex_path(system, settings, height, width, gauge, lateral, on_step)
+        return implex_path(system, settings, height, width, gauge, lateral, on_step,
+                           on_checkpoint, resume, masses)
     if settings.control not in CONTROLS:
         raise ValueError(f"control = {settings.control!r}: must be one of {CONTROLS}")
     if settings.control == "indirect" and gauge is None:
@@ -200,6 +214,13 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
     loose_run = 0             # converged steps in a row accepted on the loose tolerance
     out_of_balance_step = False               # relaxing: one step accepted unconverged
     complete = True
+    if resume is not None:
+        (q, lam, f_old, predictor_D, damage_old, energy, records, failures, tau, first,
+         control, psi, prev_increment, peak, passed_peak, iterations, factorizations, cuts,
+         accuracy_cuts, step, tau_accuracy, last_explicit_error, max_secant, loose_steps,
+         unloading_steps, viscosity, relaxed_steps, growth, loose_run, out_of_balance_step,
+         gauge, system.state, system.held) = (resume[k] for k in NEWTON_LOOP)
+        asm.tangent(predictor_D)          # the matrix the next step starts from
     while step < settings.max_steps:
         # checked before every attempt, failed ones too (a run of cuts and damped retries
         # took 45 s past a 150 s cap)
@@ -400,6 +421,9 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
         if reached:
             stop = reached
             break
+        if on_checkpoint is not None:
+            scope = {**locals(), "state": system.state, "held": system.held}
+            on_checkpoint({k: scope[k] for k in NEWTON_LOOP})
     # the step cap is a safety stop, not a target: a run that hit it is incomplete
     return PathResult(records, stop, failures, iterations, factorizations,
                       time.perf_counter() - t_start, q, loose_steps,

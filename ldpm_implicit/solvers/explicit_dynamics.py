@@ -26,6 +26,10 @@ import numpy as np
 from .energy import Committed, Energy, account, elastic_energy
 from .static import System, respond
 
+# the loop's state between two steps: what a checkpoint keeps, a resumed run restores
+DYNAMICS_LOOP = ("q", "v", "f_old", "t", "n", "peak", "passed_peak", "energy",
+                 "damping_work", "records", "state")
+
 
 @dataclass(frozen=True)
 class DynamicsSettings:
@@ -60,9 +64,11 @@ def _omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
 
 def explicit_path(system: System, settings, height: float, width: float,
                   gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                  on_step: Callable | None = None, masses: np.ndarray | None = None):
+                  on_step: Callable | None = None, masses: np.ndarray | None = None,
+                  on_checkpoint: Callable | None = None, resume: dict | None = None):
     """Trace the load path by explicit dynamics; ``settings`` is a driver.PathSettings
-    (``dynamics`` holds this scheme's). Returns a driver.PathResult."""
+    (``dynamics`` holds this scheme's). Returns a driver.PathResult. on_checkpoint and
+    resume: as driver.follow_path's, at the recorded steps (the state: DYNAMICS_LOOP)."""
     from .driver import PathResult, StepRecord, out_of_time
 
     if system.assembler.size > 1:
@@ -99,6 +105,9 @@ def explicit_path(system: System, settings, height: float, width: float,
     stop = f"maximum axial strain {settings.max_axial_strain} reached"
     complete = True
     max_steps = int(1e8)
+    if resume is not None:
+        (q, v, f_old, t, n, peak, passed_peak, energy, damping_work, records,
+         system.state) = (resume[k] for k in DYNAMICS_LOOP)
     while n < max_steps:
         if n % 1000 == 0 and (why := out_of_time(settings, t_start)):
             stop, complete = why, False
@@ -140,9 +149,69 @@ def explicit_path(system: System, settings, height: float, width: float,
             break
         if done_strain:
             break
+        if on_checkpoint is not None and n % ds.record_every == 0:
+            scope = {**locals(), "state": system.state}
+            on_checkpoint({k: scope[k] for k in DYNAMICS_LOOP})
     out = PathResult(records, stop, [], n, 0, time.perf_counter() - t_start, q,
                      complete=complete)
     out.evaluations = n
     out.time_step = dt
     return out
 
+
+
+@dataclass
+class Passage:
+    """The end of a dynamic passage (``relax``): the state reached, its platen force, the
+    explicit steps it took, its out-of-balance / scale and the work the damping took."""
+
+    q: np.ndarray
+    lam: float
+    f_int: np.ndarray
+    state: object
+    steps: int
+    error: float
+    damping_work: float
+
+
+def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
+          energy: Energy, scale: float, tolerance: float, height: float,
+          damping: float = 0.5, max_periods: float = 40.0, density: float = 2.4e-9
+          ) -> Passage:
+    """A dynamic passage at a fixed platen: from (q, its committed state), damped explicit
+    dynamics of the cells (lumped ``masses``, mass damping ``damping`` x critical at the first
+    axial mode) until ||f_int||_inf over the cells' DOFs <= tolerance x scale, or for at most
+    ``max_periods`` axial periods. Each explicit step is committed and its work added to
+    ``energy`` (the platen does none); the kinetic energy left at the end is taken by the
+    damping too (the quasi-static path resumes at rest). Where a step of a quasi-static
+    scheme finds no equilibrium near it (a fragment released), the structure moves to the
+    next one as a test machine would let it."""
+    model, asm = system.model, system.assembler
+    f_hat = model.load_direction
+    driven = int(np.flatnonzero(f_hat)[0])
+    dyn = asm.free[asm.free != driven]
+    dt = 0.8 * 2.0 / _omega_max(system, masses, dyn)
+    E = model.params.E0 * 2 * (1 + model.params.alpha) / (3 + model.params.alpha)
+    period = 2 * height / np.sqrt(E / density)
+    c_damp = 2 * damping * (2 * np.pi / period)
+    minv = np.zeros(model.n_dofs)
+    minv[dyn] = 1.0 / masses[dyn]
+    v = np.zeros(model.n_dofs)
+    lam = float(f_int[driven] * f_hat[driven])
+    work = 0.0
+    n, n_max = 0, int(max_periods * period / dt)
+    err = float(np.max(np.abs(f_int[dyn]))) / scale
+    while err > tolerance and n < n_max:
+        v_new = v + dt * (minv * (-f_int) - c_damp * v * (minv > 0))
+        v_new[driven] = 0.0
+        work += dt * c_damp * float(np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
+        q_new = q + dt * v_new
+        f_new, res = respond(system, q_new, "none")
+        lam_new = float(f_new[driven] * f_hat[driven])
+        account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_int,
+                f_hat)
+        system.state = res.state
+        q, v, f_int, lam, n = q_new, v_new, f_new, lam_new, n + 1
+        err = float(np.max(np.abs(f_int[dyn]))) / scale
+    work += 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
+    return Passage(q, lam, f_int, system.state, n, err, work)

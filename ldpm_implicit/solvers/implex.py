@@ -28,6 +28,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -41,8 +42,15 @@ from .energy import (
     elastic_energy,
     snapshot_energy,
 )
+from .explicit_dynamics import relax
 from .linear import SolverError
 from .static import System, respond, solve_free
+
+# the loop's state between two steps: what a checkpoint keeps, a resumed run restores
+IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
+               "de_prev", "tau_last", "tau", "c", "peak", "passed_peak", "factorizations",
+               "corrections", "trusted", "jump_work", "step", "gauge", "damping_work",
+               "evaluations", "state")
 
 
 @dataclass(frozen=True)
@@ -125,9 +133,13 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
 
 def implex_path(system: System, settings, height: float, width: float,
                 gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                on_step: Callable | None = None):
+                on_step: Callable | None = None, on_checkpoint: Callable | None = None,
+                resume: dict | None = None, masses: np.ndarray | None = None):
     """Trace the load path with IMPL-EX steps; ``settings`` is a driver.PathSettings (its
-    ``implex`` field holds the step control). Returns a driver.PathResult."""
+    ``implex`` field holds the step control). Returns a driver.PathResult. on_checkpoint and
+    resume: as driver.follow_path's (the loop's state is IMPLEX_LOOP). masses: the cells'
+    lumped masses, for dynamic passages where a step finds no equilibrium (else such a run
+    stops as diverged)."""
     from .driver import PathResult, StepRecord, _first_event, out_of_time, target_reached
 
     ix: ImplexSettings = settings.implex
@@ -166,10 +178,15 @@ def implex_path(system: System, settings, height: float, width: float,
     peak, passed_peak = 0.0, False
     factorizations = corrections = 0
     trusted = True
-    jump_work = 0.0
+    jump_work = damping_work = 0.0
+    evaluations = 0
     step = 0
     stop = f"maximum number of steps ({settings.max_steps}) reached"
     complete = True
+    if resume is not None:
+        (q, lam, f_n, energy, records, failures, eps_n, de_last, de_prev, tau_last, tau, c,
+         peak, passed_peak, factorizations, corrections, trusted, jump_work, step, gauge,
+         damping_work, evaluations, system.state) = (resume[k] for k in IMPLEX_LOOP)
     while step < settings.max_steps:
         if why := out_of_time(settings, t_start):
             stop, complete = why, False
@@ -206,32 +223,60 @@ def implex_path(system: System, settings, height: float, width: float,
                                                           err, c, ix, scale, floor)
             factorizations += n
             corrections += n
+        passage = None
+        if np.isfinite(err) and err > ix.diverged and masses is not None and asm.size == 1:
+            # no equilibrium near the step (a fragment released: marking it and going on
+            # once ran a paper specimen's load to 3.4 x its peak): the step's work booked
+            # along the law, then the cells move dynamically at the fixed platen to the
+            # next equilibrium (explicit_dynamics.relax), the damping's work booked
+            before = energy.external - energy.internal
+            account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q,
+                         lam, f_hat)
+            jump_work += energy.external - energy.internal - before
+            system.state = res.state
+            passage = relax(system, q_new, f_new, masses, energy, scale, ix.target, height,
+                            density=settings.dynamics.density)
+            if passage.error <= ix.tolerance:
+                damping_work += passage.damping_work
+                q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
+                res = SimpleNamespace(state=passage.state)
+                err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
+                    scale, abs(lam_new), floor)
+                evaluations += passage.steps
         if not np.isfinite(err) or err > ix.diverged:
-            # no balance to mark any more: the path ran away (measured: a paper specimen's
-            # load went to 3.4 x its peak through marked steps); stop, keep what is sound
+            # no balance to mark any more, and no passage to it: stop, keep what is sound
             stop = (f"step {step + 1}: the step's solution is not finite" if not
                     np.isfinite(err) else f"step {step + 1}: out of balance {err:.0%} of the "
-                    "peak force after corrections: the path diverged (incomplete)")
+                    "peak force after corrections"
+                    + (" and a dynamic passage" if passage is not None else "")
+                    + ": the path diverged (incomplete)")
             complete = False
             break
-        jump = err > ix.tolerance
+        jump = err > ix.tolerance or passage is not None
         step += 1
-        if jump:
+        if passage is not None:
+            failures.append((step, f"implex: no equilibrium near the step; a dynamic passage "
+                                   f"of {passage.steps} explicit steps at a fixed platen "
+                                   f"(damping work {passage.damping_work:.3g} N mm/mm)"))
+        elif jump:
             failures.append((step, f"implex: out of balance {err:.1%} of the peak force "
                                    "after shorter steps and corrections (a jump)"))
         before = energy.external - energy.internal
         saved = snapshot_energy(energy)
-        account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
-                f_hat)
+        if passage is None:
+            account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
+                    f_hat)
         # the work the out-of-balance force did in the step: a step in balance whose cells
         # moved far (a fragment released) is a jump too (measured: one such step held 6 %
         # of a specimen's external work)
         residual_work = energy.external - energy.internal - before
-        if abs(residual_work) > ix.energy_tolerance * abs(energy.external) and not jump:
+        if passage is not None:
+            pass             # its work is booked: the step's along the law, the damping's
+        elif abs(residual_work) > ix.energy_tolerance * abs(energy.external) and not jump:
             jump = True
             failures.append((step, f"implex: the out-of-balance did {residual_work:.3g} "
                                    "N mm/mm of work in one step (a jump)"))
-        if jump:
+        if jump and passage is None:
             # the facets' work across a jump along the law, not the trapezoid; what is left
             # over is what the jump released (explicit dynamics: kinetic energy, damping)
             energy = snapshot_energy(saved)        # the sums before this step
@@ -250,7 +295,8 @@ def implex_path(system: System, settings, height: float, width: float,
                          energy.external, energy.internal, stored,
                          asm.sum_over_ranks(energy.tension.sum()),
                          asm.sum_over_ranks(energy.compression.sum()),
-                         1, control if step > 1 else "displacement", tau, jump)
+                         1, control if step > 1 else "displacement", tau, jump,
+                         damping_work)
         rec.out_of_balance = err
         rec.jump_work = jump_work
         records.append(rec)
@@ -281,11 +327,15 @@ def implex_path(system: System, settings, height: float, width: float,
         if reached:
             stop = reached
             break
+        if on_checkpoint is not None:
+            scope = {**locals(), "state": system.state}
+            on_checkpoint({k: scope[k] for k in IMPLEX_LOOP})
     out = PathResult(records, stop, failures, step, factorizations,
                      time.perf_counter() - t_start, q)
     # the step cap is a safety stop, not a target: a run that hit it is incomplete
     out.complete = complete and not stop.startswith("maximum number of steps")
     out.iterations = step + corrections
+    out.evaluations = evaluations
     return out
 
 

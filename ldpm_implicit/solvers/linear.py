@@ -15,8 +15,36 @@ import numpy as np
 PREFIX = "ldpm_"
 
 
+RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
+
+
 class SolverError(RuntimeError):
-    """A solve failed (singular system, divergence); the message says why."""
+    """A solve failed (singular system, divergence, an inaccurate answer); the message says
+    why and names the KSP/PC."""
+
+
+def options_left(prefix: str = PREFIX) -> list[str]:
+    """Options in PETSc's database that nothing has read (misspelt or meant for another
+    solver), with ``prefix``; [] where PETSc's C library cannot be reached (then unchecked).
+    petsc4py has no binding for PetscOptionsLeftGet: it is called through ctypes."""
+    import ctypes
+
+    from petsc4py import PETSc
+
+    try:
+        lib = ctypes.CDLL(PETSc.__file__)
+        get, restore = lib.PetscOptionsLeftGet, lib.PetscOptionsLeftRestore
+    except (OSError, AttributeError):   # pragma: no cover - a build without the symbols
+        return []
+    int_t = ctypes.c_int64 if np.dtype(PETSc.IntType).itemsize == 8 else ctypes.c_int32
+    n = int_t(0)
+    names = ctypes.POINTER(ctypes.c_char_p)()
+    values = ctypes.POINTER(ctypes.c_char_p)()
+    if get(None, ctypes.byref(n), ctypes.byref(names), ctypes.byref(values)) != 0:
+        return []   # pragma: no cover
+    left = [names[k].decode() for k in range(n.value)]
+    restore(None, ctypes.byref(n), ctypes.byref(names), ctypes.byref(values))
+    return [name for name in left if name.startswith(prefix)]
 
 
 def factor_packages() -> list[str]:
@@ -35,6 +63,11 @@ def default_factor_package(parallel: bool) -> str:
     if parallel and "superlu_dist" in present:
         return "superlu_dist"
     return "petsc"
+
+
+class OptionsError(SolverError):
+    """A PETSc option that names no known KSP/PC type, or that nothing reads: the user's
+    input (the CLI: one line, exit code 2)."""
 
 
 class LinearSolver:
@@ -60,10 +93,22 @@ class LinearSolver:
         self.ksp.setOperators(A)
         if near_null_space:
             A.setNearNullSpace(PETSc.NullSpace().create(vectors=near_null_space, comm=comm))
-        self.ksp.setFromOptions()
-        for key in pushed:        # leave the database as the user left it
-            db.delValue(key)
+        ksp_type = db.getString(prefix + "ksp_type", "preonly")
+        pc_type = db.getString(prefix + "pc_type", "lu")
+        known_ksp = {v for k, v in vars(PETSc.KSP.Type).items() if not k.startswith("_")}
+        known_pc = {v for k, v in vars(PETSc.PC.Type).items() if not k.startswith("_")}
+        try:
+            if ksp_type not in known_ksp or pc_type not in known_pc:
+                bad = "ksp_type" if ksp_type not in known_ksp else "pc_type"
+                value = ksp_type if bad == "ksp_type" else pc_type
+                raise OptionsError(f"PETSc option -{prefix}{bad} {value}: unknown "
+                                   f"{bad[:-5].upper()} type")
+            self.ksp.setFromOptions()
+        finally:
+            for key in pushed:        # leave the database as the user left it
+                db.delValue(key)
         self.ksp.setErrorIfNotConverged(False)
+        self._checked = False
 
     @property
     def description(self) -> str:
@@ -87,8 +132,35 @@ class LinearSolver:
             raise SolverError(f"linear solve failed ({self.description}): PETSc error "
                               f"{exc.ierr}; the system is probably singular (a body without "
                               "supports or facets)") from None
+        if not self._checked:     # the factor package reads its options at the first solve
+            self._checked = True
+            left = options_left()
+            if left:
+                raise OptionsError(f"PETSc option(s) {', '.join('-' + n for n in left)}: not "
+                                   f"used by {self.description} (misspelt, or for another "
+                                   "solver)")
         reason = self.ksp.getConvergedReason()
-        if reason <= 0 or not np.all(np.isfinite(x.getArray())):
+        x_ok = bool(np.all(np.isfinite(x.getArray())))
+        if reason > 0 and x_ok:
+            # the true residual, as a normwise backward error ||b - A x|| / (||A|| ||x|| +
+            # ||b||): a KSP reports success on its own terms (preonly with a Jacobi PC
+            # "converges" at once to a wrong answer); the backward error does not grow
+            # with the conditioning of a softened lattice
+            r = b.duplicate()
+            self.A.mult(x, r)
+            r.aypx(-1.0, b)
+            inf = PETSc.NormType.NORM_INFINITY
+            scale = self.A.norm(inf) * x.norm(inf) + b.norm(inf)
+            err = r.norm(inf) / scale if scale > 0 else 0.0
+            r.destroy()
+            tol = RESIDUAL_TOLERANCE if self.ksp.getType() == "preonly" else max(
+                RESIDUAL_TOLERANCE, 10.0 * self.ksp.getTolerances()[0])
+            if not err <= tol:
+                self._reset()
+                raise SolverError(f"linear solve inaccurate ({self.description}): backward "
+                                  f"error {err:.1e} > {tol:.0e}; choose another "
+                                  "-ldpm_ksp_type/-ldpm_pc_type")
+        if reason <= 0 or not x_ok:
             self._reset()
             names = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items()
                      if isinstance(v, int)}

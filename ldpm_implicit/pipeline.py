@@ -1,0 +1,404 @@
+"""The stages of a run end to end (generation, tessellation, loading) with their outputs: what
+``ldpm`` and the public API (api.py) call. Outputs stream into the run's directory (curve.csv
+row by row, summary.json from the start, a checkpoint every few steps and at every stop):
+an interrupted run keeps every accepted step and can be resumed."""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .config import Case
+from .errors import CaseError
+from .io.files import write_json, write_with
+from .io.progress import Progress
+from .io.run_dir import CurveWriter, RunDir, cached_summary
+
+# a run's status and the exit code ``ldpm`` gives for it (README, "Exit codes")
+EXIT_CODES = {"finished": 0, "failed": 3, "stopped": 4, "interrupted": 4}
+ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its energy closed
+CHECKPOINT_EVERY = 200    # steps between checkpoints (and one at every stop)
+# bounds on the work a case may ask for (``allow_large`` lifts them): a typo in a size or a
+# spacing must not run for hours or exhaust the memory
+MAX_PARTICLES = 200_000
+MAX_GRID_POINTS = 20_000_000     # about 4 GiB of grid arrays at ~200 bytes a point
+
+
+class Interrupted(Exception):
+    """SIGINT or SIGTERM arrived; the run stopped at a step boundary with its outputs."""
+
+
+def check_limits(case: Case, allow_large: bool = False) -> None:
+    """Estimated particles and grid points against the bounds, before any work."""
+    if allow_large:
+        return
+    agg, spec = case.aggregates, case.specimen
+    area = spec.width * spec.height
+    # at most this many particles: the aggregate area in discs of the smallest diameter
+    n = agg.fraction * area / (np.pi / 4 * agg.d_min**2)
+    if n > MAX_PARTICLES:
+        raise CaseError(f"[specimen] width x height = {area:.4g} mm^2 with d_min = "
+                        f"{agg.d_min} mm: up to {n:.3g} particles (limit {MAX_PARTICLES}); "
+                        "--allow-large if meant")
+    if case.tessellation.method == "grid":
+        pts = area / case.spacing() ** 2
+        if pts > MAX_GRID_POINTS:
+            raise CaseError(f"[tessellation] spacing = {case.spacing():.3g} mm: {pts:.3g} grid "
+                            f"points (limit {MAX_GRID_POINTS:.3g}, ~{pts * 200 / 2**30:.0f} "
+                            "GiB); --allow-large if meant")
+
+
+# --------------------------------------------------------------------------- generation
+def generation_summary(case: Case, meso, times: dict) -> dict:
+    sieves = meso.sieves
+    return {"case": case.name, "particles_source": "generated", "seed": case.seed,
+            "inputs": {"particles": case.inputs_hash("particles")},
+            "n_particles": meso.n, "fraction_target": case.aggregates.fraction,
+            "fraction_actual": meso.fraction,
+            "grading_2d": "mass fractions passing taken as area fractions of the section",
+            "intervals": [
+                {"d_lo_mm": float(sieves[k]), "d_hi_mm": float(sieves[k + 1]),
+                 "area_target_mm2": float(meso.target_area[k]),
+                 "area_actual_mm2": float(meso.interval_area()[k]),
+                 "n_particles": int((meso.interval == k).sum())}
+                for k in range(len(sieves) - 1)],
+            "wall_time_s": times}
+
+
+def generate(case: Case, out: Path | None = None, progress: bool = False,
+             allow_large: bool = False):
+    """The case's mesostructure; with ``out``: particles.csv, mesostructure.png/.vtu and the
+    generation's summary.json there. Returns (meso, summary)."""
+    from .geometry import generate_mesostructure
+    from .io.particles import write_particles
+    from .io.plots import save_mesostructure
+    from .io.vtk import write_mesostructure_vtu
+
+    check_limits(case, allow_large)
+    meso, times = generate_mesostructure(case, progress=progress)
+    summary = generation_summary(case, meso, times)
+    if out is not None:
+        t0 = time.perf_counter()
+        write_particles(out / "particles.csv", meso)
+        save_mesostructure(out / "mesostructure.png", meso, case.name)
+        write_mesostructure_vtu(out / "mesostructure.vtu", meso)
+        times["output_s"] = time.perf_counter() - t0
+        write_json(out / "summary.json", summary)
+    return meso, summary
+
+
+def mesostructure(case: Case, out: Path | None, progress: bool = False,
+                  allow_large: bool = False):
+    """out/particles.csv when the inputs that made it are this case's (the hash in its
+    summary), else generated (and written to out). Returns (meso, generation summary)."""
+    from .io.particles import read_particles
+
+    if out is not None and (out / "particles.csv").exists():
+        s = cached_summary(out, "particles", case.inputs_hash("particles"))
+        if s is not None:
+            meso = read_particles(out / "particles.csv", case.specimen.width,
+                                  case.specimen.height)
+            return meso, {**s, "particles_source": "particles.csv"}
+    return generate(case, out, progress, allow_large)
+
+
+def tessellate(case: Case, meso, method: str | None = None, allow_large: bool = False):
+    from .tessellation import tessellate as make
+
+    check_limits(case, allow_large)
+    if meso.n < 3:
+        raise CaseError(f"{meso.n} particle(s): too few particles for a lattice (at least "
+                        "3; a larger specimen or a larger fraction)")
+    return make(case, meso, method)
+
+
+def tessellation_summary(lattice, meso) -> dict:
+    from .tessellation.quality import closure, containment
+
+    cont = containment(lattice, meso)
+    return {"method": lattice.method, "spacing_mm": lattice.spacing,
+            "n_points": lattice.info.get("n_points"), "n_cells": lattice.n_cells,
+            "n_facets": lattice.n_facets, "n_platen_facets": int(lattice.platen.sum()),
+            "n_kneed_facets": lattice.info.get("n_kneed"),
+            "total_cell_area_mm2": float(lattice.cell_area.sum()),
+            "specimen_area_mm2": lattice.width * lattice.height,
+            "containment_min": float(cont.min()), "containment_mean": float(cont.mean()),
+            "aggregates_below_99.5pct": int((cont < 0.995).sum()),
+            "sum_length_lij_over_2A": closure(lattice),
+            "wall_time_s": lattice.info.get("time_s")}
+
+
+# --------------------------------------------------------------------------- runs
+def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
+             allow_large: bool = False, checkpoint_every: int = CHECKPOINT_EVERY):
+    """``ldpm run``: generation (or the cached particles), tessellation and the loading, all
+    outputs in ``out``. mode: "new" (refuses a folder with another run's results),
+    "overwrite" or "resume". Returns (summary, meso, lattice, curve rows)."""
+    load = case.require_loading()
+    if case.material.law == "elastic" and load.displacement <= 0:
+        raise CaseError("[loading] displacement: an elastic run needs a value > 0 (mm)")
+    rd = RunDir(out, case.inputs_hash("run"), mode)
+    if rd.checkpoint is not None and rd.checkpoint.get("status") == "finished":
+        return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
+    meso, gen = mesostructure(case, rd.path, progress, allow_large)
+    lattice = tessellate(case, meso, allow_large=allow_large)
+    base = {"case": case.name, "seed": case.seed,
+            "inputs": {**gen.get("inputs", {}), "lattice": case.inputs_hash("lattice"),
+                       "run": rd.run_hash},
+            "particles_source": gen.get("particles_source"),
+            "tessellation": tessellation_summary(lattice, meso)}
+    if case.material.law == "elastic":
+        summary = {**base, **run_elastic(case, lattice, rd.path), "status": "finished",
+                   "complete": True}
+        rd.write_summary(summary)
+        return summary, meso, lattice, []
+    summary, rows = run_nonlinear(case, meso, lattice, rd, base, progress, checkpoint_every)
+    return summary, meso, lattice, rows
+
+
+def run_elastic(case: Case, lattice, out: Path) -> dict:
+    """Elastic run: one linear solve for the case's platen displacement."""
+    from .io.results import write_displacements_vtu
+    from .mechanics.model import affine_elastic_constants, build_model
+    from .solvers.static import apparent_elastic, elastic_solution, make_system
+
+    load = case.require_loading()
+    t0 = time.perf_counter()
+    model = build_model(lattice, case.material.params, load.loading(), elastic=True,
+                        volumetric=case.material.volumetric)
+    system = make_system(model, case.solver.petsc_options)
+    try:
+        t1 = time.perf_counter()
+        sol = elastic_solution(system, load.displacement)
+        t2 = time.perf_counter()
+        app = apparent_elastic(lattice, sol["q"], sol["f"], model)
+        summary = {"law": "elastic", "loading": dataclasses.asdict(load), **app,
+                   **affine_elastic_constants(lattice, case.material.params),
+                   "n_dofs": int(system.assembler.n_free), "n_facets": lattice.n_facets,
+                   "n_particles": lattice.n_cells, "solver": system.solver.description,
+                   "wall_time_s": {"setup_s": t1 - t0, "solve_s": t2 - t1}}
+        if system.assembler.rank == 0:
+            write_displacements_vtu(out / "displacements.vtu", lattice, sol["q"])
+    finally:
+        system.destroy()
+    return summary
+
+
+def path_settings(case: Case):
+    """The case's [solver] as the driver's PathSettings."""
+    from .solvers.driver import PathSettings
+    from .solvers.explicit_dynamics import DynamicsSettings
+    from .solvers.implex import ImplexSettings
+    from .solvers.newton import NewtonSettings
+
+    sc = case.solver
+    return PathSettings(control=sc.control, arc_length=sc.arc_length,
+                        initial_strain_step=sc.initial_strain_step, max_steps=sc.max_steps,
+                        stop_post_peak=sc.stop_post_peak, max_axial_strain=sc.max_axial_strain,
+                        max_wall_time=sc.max_wall_time,
+                        explicit_tolerance=sc.explicit_tolerance, extrapolate=sc.extrapolate,
+                        relaxation_steps=sc.relaxation_steps,
+                        relaxation_viscosity=sc.relaxation_viscosity,
+                        newton=NewtonSettings(newton=sc.newton, softening=sc.softening),
+                        scheme=sc.scheme,
+                        implex=ImplexSettings(tolerance=sc.implex_tolerance,
+                                              target=sc.implex_target),
+                        dynamics=DynamicsSettings(damping=sc.damping,
+                                                  periods_per_permil=sc.periods_per_permil))
+
+
+class _Signals:
+    """SIGINT and SIGTERM noted (not raised) while a path is followed: the run stops at the
+    next step boundary with its outputs and a checkpoint."""
+
+    def __init__(self):
+        self.received: int | None = None
+        self._old: dict = {}
+
+    def __enter__(self):
+        if threading.current_thread() is threading.main_thread():
+            for s in (signal.SIGINT, signal.SIGTERM):
+                self._old[s] = signal.signal(s, self._note)
+        return self
+
+    def _note(self, signum, frame) -> None:
+        self.received = signum
+
+    def __exit__(self, *exc) -> None:
+        for s, h in self._old.items():
+            signal.signal(s, h)
+
+
+def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: bool = False,
+                  checkpoint_every: int = CHECKPOINT_EVERY):
+    """LDPM run along the load path. curve.csv grows by a row per accepted step; summary.json
+    says ``status: running`` until the end; the ParaView series, crack figures and the
+    final summary follow. Returns (summary, curve rows)."""
+    from .cases_lib import lateral_gauge
+    from .io.curves import START_ROW, record_row
+    from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu
+    from .mechanics.model import build_model, force_controlled
+    from .solvers.driver import follow_path
+    from .solvers.explicit_dynamics import lumped_masses
+    from .solvers.linear import OptionsError, SolverError
+    from .solvers.static import make_system
+
+    load, sc = case.require_loading(), case.solver
+    t0 = time.perf_counter()
+    model = force_controlled(build_model(lattice, case.material.params, load.loading(),
+                                         volumetric=case.material.volumetric))
+    system = make_system(model, sc.petsc_options)
+    writes = system.assembler.rank == 0          # MPI: only rank 0 writes
+    settings = path_settings(case)
+    lateral = lateral_gauge(lattice, case.aggregates.d_max)
+    resume = rd.checkpoint
+    book = resume["book"] if resume else {"entries": [], "snap": {"peak": (-np.inf, None, None),
+                                                                  "last": (None, None)}}
+    head = {**base, "law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
+            "scheme": sc.scheme, "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
+            "n_dofs": int(system.assembler.n_free), "solver": system.solver.description}
+    series = rd.path / "series"
+    curve = None
+    if writes:
+        rd.write_summary({**head, "status": "running", "complete": False,
+                          "resumed_from_step": resume["loop_step"] if resume else None})
+        series.mkdir(exist_ok=True)
+        curve = CurveWriter(rd.path / "curve.csv", resume["rows"] if resume else [START_ROW])
+    bar = Progress(case.name, unit="step", enabled=progress and writes)
+    signals = _Signals()
+
+    def on_step(rec, q, state):
+        ratio = rec.force / max(peak_of(), rec.force, 1e-300)
+        bar.update(f"stress {rec.force / lattice.width:.4g} MPa ({ratio:.0%} of the peak), "
+                   f"strain {rec.displacement / lattice.height:.3e}")
+        if not writes:
+            return
+        curve.append(record_row(rec, lattice.height, lattice.width))
+        fields = facet_fields(model, lattice, state)
+        snap = book["snap"]
+        if rec.force >= snap["peak"][0]:
+            snap["peak"] = (rec.force, rec.step, fields["crack_opening"])
+        snap["last"] = (rec.step, fields["crack_opening"])
+        if snapshot_due(rec, snap, lattice):    # a time series for ParaView
+            name = f"step_{rec.step:05d}"
+            write_facet_fields_vtu(series / f"{name}_facets.vtu", lattice, fields)
+            write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q)
+            book["entries"].append((rec.displacement / lattice.height,
+                                    f"series/{name}_facets.vtu"))
+
+    def peak_of() -> float:
+        return book["snap"]["peak"][0] if np.isfinite(book["snap"]["peak"][0]) else 0.0
+
+    last = {}
+
+    def save(loop: dict) -> None:
+        n = len(loop["records"])
+        rd.save_checkpoint({"loop": loop, "loop_step": n, "rows": curve.rows[:n + 1],
+                            "book": book, "status": "running"})
+        last["saved"] = loop
+
+    def on_checkpoint(loop: dict) -> None:
+        last["loop"] = loop
+        if writes and (signals.received is not None
+                       or len(loop["records"]) % checkpoint_every == 0):
+            save(loop)
+        if signals.received is not None:
+            raise Interrupted(signal.Signals(signals.received).name)
+
+    status, error, res = "finished", None, None
+    try:
+        with signals:
+            res = follow_path(system, settings, lattice.height, lattice.width, gauge=lateral,
+                              lateral=lateral, on_step=on_step, on_checkpoint=on_checkpoint,
+                              masses=lumped_masses(lattice, settings.dynamics.density),
+                              resume=resume["loop"] if resume else None)
+    except Interrupted as exc:
+        status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
+    except (OptionsError, CaseError) as exc:     # the user's input: said, not a result
+        if writes:
+            curve.close()
+            rd.write_summary({**head, "status": "failed", "complete": False,
+                              "stop_reason": f"input error: {exc}"})
+        system.destroy()
+        raise
+    except SolverError as exc:
+        status, error = "failed", f"solver error: {exc}"
+    finally:
+        bar.close()
+    if res is not None and not res.complete:
+        status = "stopped" if res.stop_reason.startswith("wall-time") else "failed"
+    rows = curve.rows if writes else []
+    summary = {**head, "status": status, "complete": status == "finished",
+               "wall_time_s": time.perf_counter() - t0}
+    if res is not None:
+        summary.update({"factorizations": res.factorizations, "iterations": res.iterations,
+                        "loose_steps": res.loose_steps, "stop_reason": res.stop_reason,
+                        "failures": [f"step {k}: {m}" for k, m in res.failures[-20:]]})
+    else:
+        summary.update({"stop_reason": error, "failures": [error]})
+    summary["steps"] = len(res.records) if res is not None else max(len(rows) - 1, 0)
+    system.destroy()
+    if not writes:
+        return summary, rows
+    curve.close()
+    _finish_outputs(rd, book, meso, lattice, rows, summary, case)
+    if status == "finished":
+        rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
+                            "loop_step": summary["steps"], "book": {}})
+    elif "loop" in last and last.get("saved") is not last["loop"]:
+        save(last["loop"])           # every stop leaves a checkpoint of its last step
+    rd.write_summary(summary)
+    return summary, rows
+
+
+def _finish_outputs(rd: RunDir, book: dict, meso, lattice, rows, summary: dict,
+                    case: Case) -> None:
+    """The collections, crack figures and curve measures of a run (stopped or not)."""
+    from .io.curves import curve_summary, save_curve_png
+    from .io.plots import save_cracks
+    from .io.results import write_pvd
+
+    entries, snap = book["entries"], book["snap"]
+    write_pvd(rd.path / "facets.pvd", entries)
+    write_pvd(rd.path / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
+    if snap["last"][0] is not None:
+        segs = lattice.half_segments()
+        save_cracks(rd.path / "cracks.png",
+                    [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
+                     (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
+        write_with(rd.path / "cracks.npz", lambda t: np.savez_compressed(
+            t, segments=segs, peak=snap["peak"][2], end=snap["last"][1]))
+    if len(rows) > 1:
+        load = case.require_loading()
+        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})")
+        summary.update(curve_summary(rows, case.solver.stop_post_peak or 0.2))
+        # the run says where it is not exact (docs/solvers.md, "Step schemes")
+        summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
+        if not summary["energy_closed"]:
+            summary["failures"].append(
+                f"energy residual {summary['energy_residual']:+.2%} of the external work, "
+                f"over {ENERGY_TOLERANCE:.0%}")
+    else:
+        summary.update({"peak_stress": None, "strain_at_peak": None, "peak_passed": False})
+
+
+def snapshot_due(rec, snap: dict, lattice) -> bool:
+    """A ParaView snapshot at the first step and then wherever the stress (by 2 % of the
+    peak so far), the axial or the lateral strain (by 2 % of its value, at least 1e-5)
+    moved since the last one: a few hundred files however short the steps are (every 5th
+    step wrote 7600 files for a 19 000-step run)."""
+    now = (rec.force / lattice.width, rec.displacement / lattice.height, rec.gauge / lattice.width)
+    last = snap.get("written")
+    peak = max(snap.get("peak_stress", 0.0), now[0])
+    snap["peak_stress"] = peak
+    due = last is None or (abs(now[0] - last[0]) >= 0.02 * peak
+                           or any(abs(a - b) >= max(0.02 * abs(a), 1e-5)
+                                  for a, b in zip(now[1:], last[1:])))
+    if due:
+        snap["written"] = now
+    return due
