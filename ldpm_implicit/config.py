@@ -362,7 +362,7 @@ def _parse_aggregates(t: Table, specimen: Specimen) -> Aggregates:
     enlargement = _parse_enlargement(t)
     boundary_points = t.integer("boundary_points", DEFAULTS["boundary_points"], lo=8,
                                 hi=100000)
-    max_tries = t.integer("max_tries", DEFAULTS["max_tries"], lo=1, hi=10**8)
+    max_tries = t.integer("max_tries", DEFAULTS["max_tries"], lo=1, hi=10**6)
     t.finish()
     return Aggregates(d_min, d_max, fraction, grading, elongation, exponent, enlargement,
                       boundary_points, max_tries)

@@ -261,12 +261,12 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
                                                                   "last": (None, None)}}
     head = {**base, "law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
             "scheme": sc.scheme, "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
-            "n_dofs": int(system.assembler.n_free), "solver": system.solver.description}
+            "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
+            "resumed_from_step": resume["loop_step"] if resume else None}
     series = rd.path / "series"
     curve = None
     if writes:
-        rd.write_summary({**head, "status": "running", "complete": False,
-                          "resumed_from_step": resume["loop_step"] if resume else None})
+        rd.write_summary({**head, "status": "running", "complete": False})
         series.mkdir(exist_ok=True)
         curve = CurveWriter(rd.path / "curve.csv", resume["rows"] if resume else [START_ROW])
     bar = Progress(case.name, unit="step", enabled=progress and writes)

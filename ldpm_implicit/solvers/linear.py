@@ -104,9 +104,13 @@ class LinearSolver:
                 raise OptionsError(f"PETSc option -{prefix}{bad} {value}: unknown "
                                    f"{bad[:-5].upper()} type")
             self.ksp.setFromOptions()
-        finally:
-            for key in pushed:        # leave the database as the user left it
-                db.delValue(key)
+        except OptionsError:
+            self._forget(pushed)
+            raise
+        # kept until the first solve (the factor package reads its options there), then
+        # checked for any nothing read, and removed: the database as the user left it
+        self._pushed = pushed
+        self._defaults = {prefix + k for k in defaults if k not in (options or {})}
         self.ksp.setErrorIfNotConverged(False)
         self._checked = False
 
@@ -134,7 +138,8 @@ class LinearSolver:
                               "supports or facets)") from None
         if not self._checked:     # the factor package reads its options at the first solve
             self._checked = True
-            left = options_left()
+            left = [n for n in options_left() if n not in self._defaults]
+            self._forget(self._pushed)
             if left:
                 raise OptionsError(f"PETSc option(s) {', '.join('-' + n for n in left)}: not "
                                    f"used by {self.description} (misspelt, or for another "
@@ -169,12 +174,23 @@ class LinearSolver:
                               "(a body without supports or facets)")
         return self.ksp.getIterationNumber()
 
+    @staticmethod
+    def _forget(keys) -> None:
+        from petsc4py import PETSc
+
+        db = PETSc.Options()
+        for key in keys:
+            if db.hasName(key):
+                db.delValue(key)
+
     def _reset(self) -> None:
         """Forget a failed factorization, so that the next matrix is factored afresh."""
         self.ksp.reset()
         self.ksp.setOperators(self.A)
 
     def destroy(self) -> None:
+        if not self._checked:
+            self._forget(self._pushed)
         self.ksp.destroy()
 
 

@@ -1,0 +1,228 @@
+"""Runs that survive interruption and never lie (issue 14): each test holds one defect that
+main had (streaming, resume, input keys, verified solves, exit codes, one-line errors)."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ldpm_implicit.cli import main
+
+LDPM = [sys.executable, "-m", "ldpm_implicit.cli"]
+SMALL = """seed = 3
+[specimen]
+width = {width}
+height = 40.0
+[aggregates]
+d_min = 4.0
+d_max = 8.0
+fraction = 0.36
+[loading]
+kind = "tension"
+platens = "bonded"
+"""
+IMPLEX = """seed = 1
+[specimen]
+width = 30.0
+height = 60.0
+[aggregates]
+d_min = 4.0
+d_max = 8.0
+fraction = 0.4
+[loading]
+kind = "compression"
+platens = "frictionless"
+[solver]
+scheme = "implex"
+control = "indirect"
+"""
+
+
+def _case(tmp_path: Path, text: str = SMALL.format(width=30.0), name="case.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _strict_json(path: Path) -> dict:
+    """summary.json as a strict parser reads it (NaN and Infinity are not JSON)."""
+    def bad(c):
+        raise ValueError(f"non-JSON constant {c}")
+    return json.loads(path.read_text(), parse_constant=bad)
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+def _kill_when(cmd, curve: Path, rows: int, sig) -> int:
+    """Start ``cmd``; send ``sig`` once curve.csv has ``rows`` data rows; its exit code."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while p.poll() is None and time.monotonic() - t0 < 120:
+        if curve.exists() and curve.read_text().count("\n") >= rows + 3:   # doc, header, 0
+            p.send_signal(sig)
+            break
+        time.sleep(0.002)
+    p.wait(60)
+    return p.returncode
+
+
+@pytest.mark.parametrize("text,rows", [(SMALL.format(width=30.0), 12), (IMPLEX, 120)],
+                         ids=["newton", "implex"])
+def test_kill9_then_resume_gives_the_uninterrupted_curve(tmp_path, text, rows):
+    case = _case(tmp_path, text)
+    assert main(["run", str(case), "-o", str(tmp_path / "a"), "-q"]) == 0
+    b = tmp_path / "b"
+    code = _kill_when(LDPM + ["run", str(case), "-o", str(b), "-q", "--checkpoint-every", "7"],
+                      b / "curve.csv", rows, signal.SIGKILL)
+    assert code == -signal.SIGKILL
+    # what kill -9 left is readable: the summary says running, the curve has its rows
+    assert _strict_json(b / "summary.json")["status"] == "running"
+    assert (b / "curve.csv").read_text().count("\n") >= rows + 3
+    assert main(["run", str(case), "-o", str(b), "-q", "--resume"]) == 0
+    assert (b / "curve.csv").read_bytes() == (tmp_path / "a" / "curve.csv").read_bytes()
+    sa, sb = (_strict_json(d / "summary.json") for d in (tmp_path / "a", b))
+    assert sb["resumed_from_step"] > 0 and sb["status"] == "finished"
+    for k in ("peak_stress", "steps", "energy_residual", "stop_reason"):
+        assert sa[k] == sb[k]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_a_signal_stops_at_a_step_with_outputs_and_exit_4(tmp_path, sig):
+    case = _case(tmp_path, IMPLEX)
+    out = tmp_path / "o"
+    code = _kill_when(LDPM + ["run", str(case), "-o", str(out), "-q"], out / "curve.csv", 15,
+                      sig)
+    assert code == 4
+    s = _strict_json(out / "summary.json")
+    assert s["status"] == "interrupted" and s["complete"] is False
+    lines = [ln for ln in (out / "curve.csv").read_text().splitlines()
+             if ln and not ln.startswith("#")]
+    assert len(lines) - 2 == s["steps"] >= 15       # header, step 0, then every step
+    assert (out / "checkpoint.pkl").exists() and (out / "cracks.png").exists()
+
+
+def test_particles_are_reused_only_for_the_same_inputs(tmp_path):
+    assert main(["generate", str(_case(tmp_path, SMALL.format(width=30.0), "a.toml")),
+                 "-o", str(tmp_path / "o"), "-q"]) == 0
+    n30 = _strict_json(tmp_path / "o" / "summary.json")["n_particles"]
+    wide = _case(tmp_path, SMALL.format(width=45.0), "b.toml")
+    assert main(["run", str(wide), "-o", str(tmp_path / "o"), "-q"]) == 0
+    s = _strict_json(tmp_path / "o" / "summary.json")
+    assert s["particles_source"] == "generated" and s["n_particles"] > 1.3 * n30
+
+
+def test_a_run_folder_is_not_overwritten_silently(tmp_path, capsys):
+    case = _case(tmp_path)
+    out = tmp_path / "o"
+    assert main(["run", str(case), "-o", str(out), "-q"]) == 0
+    series = sorted((out / "series").iterdir())
+    (out / "series" / "step_99999_facets.vtu").write_text("old")
+    assert main(["run", str(case), "-o", str(out), "-q"]) == 2
+    assert "--overwrite" in _one_line_error(capsys)
+    assert main(["generate", str(case), "-o", str(out), "-q"]) == 2
+    _one_line_error(capsys)
+    assert main(["run", str(case), "-o", str(out), "-q", "--overwrite"]) == 0
+    assert sorted((out / "series").iterdir()) == series      # the old series cleared
+
+
+def test_an_inaccurate_linear_solve_is_a_failure(tmp_path, capsys):
+    text = SMALL.format(width=30.0).replace(
+        'kind = "tension"\nplatens = "bonded"',
+        'kind = "compression"\nplatens = "frictionless"\ndisplacement = 0.01') + (
+        '[material]\nlaw = "elastic"\n[solver.petsc_options]\npc_type = "jacobi"\n')
+    assert main(["run", str(_case(tmp_path, text)), "-o", str(tmp_path / "o"), "-q"]) == 3
+    err = capsys.readouterr().err
+    assert "inaccurate" in err and "jacobi" in err
+
+
+@pytest.mark.parametrize("opts,cli", [({"ksp_typo": "cg"}, ""), ({"ksp_type": "nosuch"}, ""),
+                                      ({"pc_type": "banana"}, ""), ({}, "garbage words"),
+                                      ({}, "-ksp_type cg"), ({}, "-ldpm_pc_typo lu")])
+def test_unknown_petsc_options_are_input_errors(tmp_path, capsys, opts, cli):
+    text = SMALL.format(width=30.0) + "[solver.petsc_options]\n" + "".join(
+        f'{k} = "{v}"\n' for k, v in opts.items())
+    args = ["run", str(_case(tmp_path, text)), "-o", str(tmp_path / "o"), "-q"]
+    assert main(args + (["--petsc-options", cli] if cli else [])) == 2
+    _one_line_error(capsys)
+
+
+def test_a_run_that_stops_before_its_target_exits_3_with_its_steps(tmp_path, capsys):
+    text = SMALL.format(width=30.0) + "[solver]\nmax_steps = 4\n"
+    out = tmp_path / "o"
+    assert main(["run", str(_case(tmp_path, text)), "-o", str(out), "-q"]) == 3
+    s = _strict_json(out / "summary.json")
+    assert s["status"] == "failed" and s["steps"] == 4 and not s["complete"]
+    assert "run failed" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("what", ["folder_as_case", "output_is_file", "output_under_file",
+                                  "not_utf8", "too_few_particles", "huge_specimen",
+                                  "tiny_spacing", "max_tries"])
+def test_one_line_for_each_bad_input(tmp_path, capsys, what):
+    case = _case(tmp_path)
+    out = tmp_path / "o"
+    if what == "folder_as_case":
+        case = tmp_path
+    elif what == "output_is_file":
+        out.write_text("x")
+    elif what == "output_under_file":
+        out.write_text("x")
+        out = out / "sub"
+    elif what == "not_utf8":
+        case.write_bytes(b"seed = 1\n\xff\xfe = 2\n")
+    elif what == "too_few_particles":
+        case.write_text(SMALL.format(width=30.0).replace("d_min = 4.0\nd_max = 8.0\n"
+                                                         "fraction = 0.36",
+                                                         "d_min = 8.0\nd_max = 9.0\n"
+                                                         "fraction = 0.1"))
+    elif what == "huge_specimen":
+        case.write_text(SMALL.format(width=1e5).replace("height = 40.0", "height = 1e5"))
+    elif what == "tiny_spacing":
+        case.write_text(SMALL.format(width=30.0) + "[tessellation]\nspacing = 0.001\n")
+    elif what == "max_tries":
+        case.write_text(SMALL.format(width=30.0).replace("fraction = 0.36",
+                                                         "fraction = 0.36\nmax_tries = 100000000"))
+    t0 = time.monotonic()
+    assert main(["run", str(case), "-o", str(out), "-q"]) == 2
+    assert time.monotonic() - t0 < 30
+    err = _one_line_error(capsys)
+    if what == "too_few_particles":
+        assert "too few particles" in err
+
+
+def test_study_isolates_a_failing_specimen(tmp_path, capsys):
+    fam = SMALL.format(width=30.0).split("[loading]")[0]
+    (tmp_path / "fam_a.toml").write_text(fam)
+    (tmp_path / "fam_b.toml").write_text(fam + '[solver.petsc_options]\nksp_typo = "cg"\n')
+    (tmp_path / "s.toml").write_text('families = ["a", "b"]\nseeds = [1]\nprefix = "fam_"\n'
+                                     'processes = 2\n[overrides.loading]\nkind = "tension"\n'
+                                     'platens = "bonded"\n')
+    out = tmp_path / "out"
+    assert main(["study", str(tmp_path / "s.toml"), "-o", str(out), "-q"]) == 3
+    assert "1 failed" in capsys.readouterr().out
+    table = (out / "study.csv").read_text().splitlines()
+    assert [ln.split(",")[0] for ln in table[1:]] == ["a"]
+    specimens = (out / "specimens.csv").read_text()
+    assert "b,1,failed" in specimens and "ksp_typo" in specimens
+    # a damaged summary of a finished specimen: rerun on resume, no crash
+    (out / "a" / "seed_1" / "summary.json").write_text('{"stop_re')
+    assert main(["study", str(tmp_path / "s.toml"), "-o", str(out), "-q"]) == 0
+    assert "1 specimens run, 1 already done" in capsys.readouterr().out
+
+
+def test_duplicate_seeds_are_an_input_error(tmp_path, capsys):
+    (tmp_path / "fam_a.toml").write_text(SMALL.format(width=30.0))
+    (tmp_path / "s.toml").write_text('families = ["a"]\nseeds = [1, 1]\nprefix = "fam_"\n'
+                                     '[overrides.loading]\nkind = "tension"\n')
+    assert main(["study", str(tmp_path / "s.toml"), "-o", str(tmp_path / "o")]) == 2
+    assert "given twice" in _one_line_error(capsys)
