@@ -67,10 +67,28 @@ def _is_number(w: str) -> bool:
         return False
 
 
-def _case(path: str):
+def _case(path: str, sets: list[str] | None = None):
     from .config import Case
 
-    return Case.load(path)
+    return Case.load(path, parse_sets(sets or []))
+
+
+def parse_sets(sets: list[str]) -> dict:
+    """``--set key=value`` pairs as overrides; the value is read as TOML (40.0, "indirect",
+    true, [1, 2]), or taken as a string when it is not TOML."""
+    from .tomltable import tomllib
+
+    out = {}
+    for item in sets:
+        key, sep, text = item.partition("=")
+        if not sep or not key.strip():
+            raise CaseError(f"--set {item!r}: expected key=value, e.g. specimen.width=40.0")
+        try:
+            value = tomllib.loads(f"v = {text.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text.strip()
+        out[key.strip()] = value
+    return out
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -80,7 +98,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CaseError("--resume and --overwrite: give one of them")
     inserted = _insert_petsc_options(args.petsc_options) if args.petsc_options else []
     try:
-        case = _case(args.case)
+        case = _case(args.case, args.set)
         if args.checkpoint_every < 1:
             raise CaseError("--checkpoint-every: must be an integer >= 1 (steps)")
         res = run(case, args.output, progress=not args.quiet, resume=args.resume,
@@ -110,7 +128,7 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     from .io.lattice_io import write_cells_vtu, write_facets_csv, write_facets_vtu
     from .io.plots import save_tessellation
 
-    case = _case(args.case)
+    case = _case(args.case, args.set)
     out = output_dir(args.output)
     _refuse_run_folder(out, args.overwrite)
     meso, gen = pipeline.mesostructure(case, out, not args.quiet, args.allow_large)
@@ -155,7 +173,7 @@ def cmd_generate(args: argparse.Namespace) -> int:
     out = Path(args.output)
     results = []
     for path in args.cases:
-        case = _case(path)
+        case = _case(path, args.set)
         target = output_dir(out if len(args.cases) == 1 else out / Path(path).stem)
         _refuse_run_folder(target, args.overwrite)
         meso, s = pipeline.generate(case, target, not args.quiet, args.allow_large)
@@ -238,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", metavar="KEY=VALUE",
+                   help="override a case-file value, e.g. --set specimen.width=40.0 "
+                        "(repeatable; checked as the file is)")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the results of a run in the output directory")
     p.add_argument("--allow-large", action="store_true",
