@@ -7,13 +7,12 @@ import json
 
 import numpy as np
 import pytest
+from conftest import CASES
 
 import ldpm_implicit
 from ldpm_implicit import Case, CaseError, run
 from ldpm_implicit.cli import main
 from ldpm_implicit.io.curves import read_curve
-
-from conftest import CASES
 
 OVERRIDES = {"specimen.width": 30.0, "specimen.height": 40.0, "aggregates.d_max": 8.0,
              "loading.kind": "tension", "loading.platens": "bonded",
