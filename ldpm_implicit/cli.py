@@ -9,6 +9,8 @@ import shlex
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from .errors import CaseError
 from .solvers.linear import OptionsError, SolverError
 
@@ -111,6 +113,10 @@ def cmd_run(args: argparse.Namespace) -> int:
             for n in inserted:
                 PETSc.Options().delValue(n)
     s = res.summary
+    from .pipeline import mpi_rank
+
+    if mpi_rank() != 0:          # MPI: rank 0 speaks for the run
+        return res.exit_code
     if s.get("status") == "failed":
         print(f"ldpm: run failed: {s.get('stop_reason')} (the steps so far are in "
               f"{args.output})", file=sys.stderr)
@@ -194,6 +200,8 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
     from .mechanics.params import FacetParams, read_params
 
     params = read_params(args.params) if args.params else FacetParams()
+    if not (args.length > 0 and np.isfinite(args.length)):
+        raise CaseError(f"--length = {args.length}: must be a finite strut length > 0 (mm)")
     out = drive(params, args.length, read_path(args.path))
     from .io.files import output_dir
 

@@ -215,6 +215,7 @@ class Case:
 
 
 # --------------------------------------------------------------------------- defaults
+MAX_SIZE_RATIO = 1000.0          # d_max / d_min of a grading
 DEFAULTS = {
     "fuller_exponent": 0.5,      # Fuller curve P = (D/D_max)^0.5 by mass
     "sieve_ratio": math.sqrt(2.0),  # default sieve series: geometric, ratio ~ sqrt(2)
@@ -352,6 +353,10 @@ def _parse_aggregates(t: Table, specimen: Specimen) -> Aggregates:
     d_max = t.number("d_max", lo=0, lo_open=True, unit="mm")
     if d_min >= d_max:
         raise CaseError(f"[aggregates] d_min = {d_min}: must be < d_max = {d_max} mm")
+    if d_max / d_min > MAX_SIZE_RATIO:
+        raise CaseError(f"[aggregates] d_min = {d_min}: must be >= d_max / {MAX_SIZE_RATIO:g} "
+                        f"= {d_max / MAX_SIZE_RATIO:g} mm (a grading over more than three "
+                        "decades)")
     if d_max > min(specimen.width, specimen.height):
         raise CaseError(f"[aggregates] d_max = {d_max}: must be <= the smaller specimen side "
                         f"{min(specimen.width, specimen.height)} mm")

@@ -29,6 +29,12 @@ MAX_PARTICLES = 200_000
 MAX_GRID_POINTS = 20_000_000     # about 4 GiB of grid arrays at ~200 bytes a point
 
 
+def mpi_rank() -> int:
+    from petsc4py import PETSc
+
+    return PETSc.COMM_WORLD.getRank()
+
+
 class Interrupted(Exception):
     """SIGINT or SIGTERM arrived; the run stopped at a step boundary with its outputs."""
 
@@ -142,10 +148,16 @@ def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
     load = case.require_loading()
     if case.material.law == "elastic" and load.displacement <= 0:
         raise CaseError("[loading] displacement: an elastic run needs a value > 0 (mm)")
-    rd = RunDir(out, case.inputs_hash("run"), mode)
+    rank = mpi_rank()
+    if rank != 0 and mode == "resume":
+        raise CaseError("--resume: a run on several MPI ranks is not checkpointed (run it on "
+                        "one rank to resume)")
+    rd = RunDir(out, case.inputs_hash("run"), mode, rank)
     if rd.checkpoint is not None and rd.checkpoint.get("status") == "finished":
         return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
-    meso, gen = mesostructure(case, rd.path, progress, allow_large)
+    # MPI: rank 0 writes; the others generate the same specimen (one seed, one stream)
+    meso, gen = mesostructure(case, rd.path if rank == 0 else None, progress and rank == 0,
+                              allow_large)
     lattice = tessellate(case, meso, allow_large=allow_large)
     base = {"case": case.name, "seed": case.seed,
             "inputs": {**gen.get("inputs", {}), "lattice": case.inputs_hash("lattice"),
@@ -155,7 +167,8 @@ def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
     if case.material.law == "elastic":
         summary = {**base, **run_elastic(case, lattice, rd.path), "status": "finished",
                    "complete": True}
-        rd.write_summary(summary)
+        if rank == 0:
+            rd.write_summary(summary)
         return summary, meso, lattice, []
     summary, rows = run_nonlinear(case, meso, lattice, rd, base, progress, checkpoint_every)
     return summary, meso, lattice, rows
@@ -276,6 +289,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         ratio = rec.force / max(peak_of(), rec.force, 1e-300)
         bar.update(f"stress {rec.force / lattice.width:.4g} MPa ({ratio:.0%} of the peak), "
                    f"strain {rec.displacement / lattice.height:.3e}")
+        state = whole_state(system, state)      # MPI: every rank's points on rank 0
         if not writes:
             return
         curve.append(record_row(rec, lattice.height, lattice.width))
@@ -303,6 +317,8 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         last["saved"] = loop
 
     def on_checkpoint(loop: dict) -> None:
+        if system.assembler.size > 1:
+            return       # the loop's state is rank-local: an MPI run is not checkpointed
         last["loop"] = loop
         if writes and (signals.received is not None
                        or len(loop["records"]) % checkpoint_every == 0):
@@ -385,6 +401,19 @@ def _finish_outputs(rd: RunDir, book: dict, meso, lattice, rows, summary: dict,
                 f"over {ENERGY_TOLERANCE:.0%}")
     else:
         summary.update({"peak_stress": None, "strain_at_peak": None, "peak_passed": False})
+
+
+def whole_state(system, state):
+    """The facet state of every point (on rank 0; None on the others under MPI)."""
+    asm = system.assembler
+    if asm.size == 1:
+        return state
+    parts = {f.name: asm.gather_points(getattr(state, f.name))
+             for f in dataclasses.fields(state)}
+    if asm.rank != 0:
+        return None
+    parts["yielded"] = parts["yielded"].astype(bool)
+    return type(state)(**parts)
 
 
 def snapshot_due(rec, snap: dict, lattice) -> bool:

@@ -226,3 +226,31 @@ def test_duplicate_seeds_are_an_input_error(tmp_path, capsys):
                                      '[overrides.loading]\nkind = "tension"\n')
     assert main(["study", str(tmp_path / "s.toml"), "-o", str(tmp_path / "o")]) == 2
     assert "given twice" in _one_line_error(capsys)
+
+
+def test_a_nonlinear_run_on_two_mpi_ranks_agrees_with_one(tmp_path):
+    import shutil
+
+    import numpy as np
+
+    from ldpm_implicit.io.curves import read_curve
+
+    if shutil.which("mpiexec") is None:
+        pytest.skip("mpiexec not installed")
+    case = _case(tmp_path)
+    assert main(["run", str(case), "-o", str(tmp_path / "one"), "-q"]) == 0
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1")
+    r = subprocess.run(["mpiexec", "-n", "2", *LDPM, "run", str(case), "-o",
+                        str(tmp_path / "two"), "-q"], capture_output=True, text=True,
+                       env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.count("status finished") == 1          # rank 0 speaks for the run
+    one, two = (read_curve(tmp_path / d / "curve.csv") for d in ("one", "two"))
+    assert len(one["step"]) == len(two["step"]) > 20
+    for k in ("axial_stress", "axial_strain", "lateral_strain", "dissipated_energy"):
+        scale = np.abs(one[k]).max()
+        assert np.abs(one[k] - two[k]).max() <= 1e-8 * scale, k
+    s = _strict_json(tmp_path / "two" / "summary.json")
+    assert s["status"] == "finished" and s["n_facets"] > 0
+    assert not list((tmp_path / "two").glob(".*tmp*"))      # no half-written files left

@@ -27,10 +27,13 @@ CHECKPOINT_VERSION = 1
 class RunDir:
     """The directory of one ``ldpm run``; ``mode``: "new", "overwrite" or "resume"."""
 
-    def __init__(self, path: str | Path, run_hash: str, mode: str = "new"):
+    def __init__(self, path: str | Path, run_hash: str, mode: str = "new", rank: int = 0):
         self.path = output_dir(path)
         self.run_hash = run_hash
         self.mode = mode
+        self.checkpoint = None
+        if rank != 0:            # MPI: rank 0 alone checks, clears and writes
+            return
         old = read_json(self.path / "summary.json") or {}
         if mode == "resume":
             self.checkpoint = self._read_checkpoint()

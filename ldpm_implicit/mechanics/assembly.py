@@ -152,6 +152,21 @@ class Assembler:
         v.destroy()
         return float(out)
 
+    def gather_points(self, values: np.ndarray) -> np.ndarray | None:
+        """A per-point array of this rank's points, whole on rank 0 (None elsewhere); a
+        collective call (every rank must make it). One rank: ``values`` itself."""
+        if self.size == 1:
+            return values
+        PETSc = _petsc()
+        v = PETSc.Vec().createMPI((len(values), self.kin.n_points), comm=self.comm)
+        v.setArray(np.asarray(values, dtype=float))
+        scatter, whole = PETSc.Scatter.toZero(v)
+        scatter.scatter(v, whole, addv=PETSc.InsertMode.INSERT_VALUES)
+        out = whole.getArray().copy() if self.rank == 0 else None
+        for obj in (v, whole, scatter):
+            obj.destroy()
+        return out
+
     def destroy(self) -> None:
         for obj in (self.A, self.f_global, self._f_all, self.x, self.b, self._x_all,
                     self._to_all, self._x_to_all):

@@ -52,8 +52,14 @@ def read_path(path: str | Path) -> np.ndarray:
         header = path.read_text().splitlines()[0].strip()
     except (FileNotFoundError, IndexError):
         raise CaseError(f"{path}: strain path file missing or empty") from None
+    except UnicodeDecodeError:
+        raise CaseError(f"{path}: not a text file in UTF-8 (a CSV strain path)") from None
+    except OSError as exc:
+        raise CaseError(f"{path}: cannot read the strain path ({exc.strerror})") from None
     if tuple(h.strip() for h in header.split(",")) != PATH_HEADER:
         raise CaseError(f"{path}: header must be {','.join(PATH_HEADER)}")
+    if not any(ln.strip() for ln in path.read_text().splitlines()[1:]):
+        raise CaseError(f"{path}: no rows after the header (eps_N,eps_T,eps_V per step)")
     try:
         data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     except ValueError as exc:
