@@ -254,3 +254,43 @@ def test_a_nonlinear_run_on_two_mpi_ranks_agrees_with_one(tmp_path):
     s = _strict_json(tmp_path / "two" / "summary.json")
     assert s["status"] == "finished" and s["n_facets"] > 0
     assert not list((tmp_path / "two").glob(".*tmp*"))      # no half-written files left
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        f = task / "children"
+        if f.exists():
+            out += [int(x) for x in f.read_text().split()]
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rsplit(")", 1)[1].split()[0] != "Z"      # a zombie has exited
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="needs Linux /proc")
+def test_study_workers_die_with_the_parent(tmp_path):
+    (tmp_path / "fam_a.toml").write_text(IMPLEX.split("[loading]")[0])
+    (tmp_path / "s.toml").write_text('families = ["a"]\nseeds = [1, 2]\nprefix = "fam_"\n'
+                                     'processes = 2\n[overrides.loading]\n'
+                                     'kind = "compression"\n[overrides.solver]\n'
+                                     'scheme = "implex"\ncontrol = "indirect"\n')
+    p = subprocess.Popen(LDPM + ["study", str(tmp_path / "s.toml"), "-o", str(tmp_path / "o"),
+                                 "-q"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    t0 = time.monotonic()
+    curve = tmp_path / "o" / "a" / "seed_1" / "curve.csv"
+    while not curve.exists() and time.monotonic() - t0 < 60:
+        time.sleep(0.05)
+    workers = [c for c in _children(p.pid) if _alive(c)]
+    assert workers, "no worker started"
+    p.kill()
+    p.wait()
+    t1 = time.monotonic()
+    while any(_alive(w) for w in workers) and time.monotonic() - t1 < 3:
+        time.sleep(0.1)
+    assert not any(_alive(w) for w in workers)
