@@ -273,8 +273,18 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="lift the bounds on particles and grid points (pipeline.py)")
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt     # SIGTERM outside a load path: as Ctrl-C (a run's loop
+    # installs its own handlers and stops at the next step boundary)
+
+
 def main(argv: list[str] | None = None) -> int:
+    import signal
+    import threading
+
     args = build_parser().parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
     try:
         return args.func(args)
     except (CaseError, OptionsError) as exc:
@@ -293,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:     # a full disk, a file vanished under the run
         print(f"ldpm: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -23,6 +23,7 @@ from .io.run_dir import CurveWriter, RunDir, cached_summary
 EXIT_CODES = {"finished": 0, "failed": 3, "stopped": 4, "interrupted": 4}
 ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its energy closed
 CHECKPOINT_EVERY = 200    # steps between checkpoints (and one at every stop)
+CHECKPOINT_SECONDS = 30.0  # ... and at most this long between two
 # bounds on the work a case may ask for (``allow_large`` lifts them): a typo in a size or a
 # spacing must not run for hours or exhaust the memory
 MAX_PARTICLES = 200_000
@@ -308,20 +309,23 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     def peak_of() -> float:
         return book["snap"]["peak"][0] if np.isfinite(book["snap"]["peak"][0]) else 0.0
 
-    last = {}
+    last = {"time": time.perf_counter()}
 
     def save(loop: dict) -> None:
         n = len(loop["records"])
         rd.save_checkpoint({"loop": loop, "loop_step": n, "rows": curve.rows[:n + 1],
                             "book": book, "status": "running"})
-        last["saved"] = loop
+        last["saved"], last["time"] = loop, time.perf_counter()
 
     def on_checkpoint(loop: dict) -> None:
         if system.assembler.size > 1:
             return       # the loop's state is rank-local: an MPI run is not checkpointed
         last["loop"] = loop
+        # every N steps, and at least every CHECKPOINT_SECONDS (when one is taken does
+        # not change the result: a resumed run continues exactly)
         if writes and (signals.received is not None
-                       or len(loop["records"]) % checkpoint_every == 0):
+                       or len(loop["records"]) % checkpoint_every == 0
+                       or time.perf_counter() - last["time"] > CHECKPOINT_SECONDS):
             save(loop)
         if signals.received is not None:
             raise Interrupted(signal.Signals(signals.received).name)

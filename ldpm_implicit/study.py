@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import Case
 from .errors import CaseError
 from .io.files import output_dir, read_json, replacing, write_json, write_text, write_with
 from .io.progress import Progress
@@ -108,6 +109,11 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
             data = _merge(base, study.overrides)
             data["seed"] = seed
             data["name"] = f"{fam}_seed{seed}"
+            try:                 # every specimen's case valid before any runs
+                Case.from_dict(data)
+            except CaseError as exc:
+                raise CaseError(f"{study.case_dir / (study.prefix + fam + '.toml')} with the "
+                                f"study's overrides: {exc}") from None
             text = dump_toml(data) + "\n"
             case, summary = d / "case.toml", d / "summary.json"
             if summary.exists() and case.exists() and case.read_text() != text:
@@ -269,7 +275,7 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
     write_with(out / "mean_curves.png", lambda t: fig.savefig(t, dpi=150))
     plt.close(fig)
     firsts = [(fam, d) for fam in study.families for f, _, d in jobs
-              if f == fam and _done(d)][::1]
+              if f == fam and _done(d) and (d / "particles.csv").exists()]
     seen, panels, mesos = set(), [], []
     for fam, d in firsts:
         if fam in seen:

@@ -294,3 +294,22 @@ def test_study_workers_die_with_the_parent(tmp_path):
     while any(_alive(w) for w in workers) and time.monotonic() - t1 < 3:
         time.sleep(0.1)
     assert not any(_alive(w) for w in workers)
+
+
+def test_bad_petsc_values_and_bad_families_are_one_line(tmp_path, capsys):
+    text = SMALL.format(width=30.0) + '[solver.petsc_options]\nksp_type = "cg"\n' \
+        'ksp_rtol = "abc"\n'
+    assert main(["run", str(_case(tmp_path, text)), "-o", str(tmp_path / "o"), "-q"]) == 2
+    _one_line_error(capsys)
+    (tmp_path / "fam_a.toml").write_text(SMALL.format(width=-3.0).split("[loading]")[0])
+    (tmp_path / "s.toml").write_text('families = ["a"]\nseeds = [1]\nprefix = "fam_"\n'
+                                     '[overrides.loading]\nkind = "tension"\n')
+    assert main(["study", str(tmp_path / "s.toml"), "-o", str(tmp_path / "s")]) == 2
+    assert "fam_a.toml" in _one_line_error(capsys)
+
+
+def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
+    case = _case(tmp_path)
+    out = tmp_path / "o"
+    assert main(["run", str(case), "-o", str(out), "-q", "--resume"]) == 0
+    assert _strict_json(out / "summary.json")["status"] == "finished"

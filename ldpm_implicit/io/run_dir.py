@@ -35,7 +35,13 @@ class RunDir:
         if rank != 0:            # MPI: rank 0 alone checks, clears and writes
             return
         old = read_json(self.path / "summary.json") or {}
-        if mode == "resume":
+        if mode == "resume" and not (self.path / CHECKPOINT).exists():
+            # stopped before its first checkpoint: the same run starts again from step 0
+            if "law" in old and (old.get("inputs") or {}).get("run") != run_hash:
+                raise CaseError(f"{self.path}: --resume: holds a run of other inputs and no "
+                                "checkpoint; --overwrite starts afresh")
+            self.clear()
+        elif mode == "resume":
             self.checkpoint = self._read_checkpoint()
         else:
             self.checkpoint = None
@@ -54,9 +60,6 @@ class RunDir:
 
     def _read_checkpoint(self) -> dict:
         f = self.path / CHECKPOINT
-        if not f.exists():
-            raise CaseError(f"{self.path}: --resume: no checkpoint here (a run writes one "
-                            "every few steps and when it stops)")
         try:
             with open(f, "rb") as fh:
                 data = pickle.load(fh)

@@ -103,7 +103,12 @@ class LinearSolver:
                 value = ksp_type if bad == "ksp_type" else pc_type
                 raise OptionsError(f"PETSc option -{prefix}{bad} {value}: unknown "
                                    f"{bad[:-5].upper()} type")
-            self.ksp.setFromOptions()
+            try:
+                self.ksp.setFromOptions()
+            except PETSc.Error as exc:
+                raise OptionsError(f"PETSc options under -{prefix}: rejected by PETSc (error "
+                                   f"{exc.ierr}: a value of the wrong kind, e.g. a number "
+                                   "given as text)") from None
         except OptionsError:
             self._forget(pushed)
             raise
