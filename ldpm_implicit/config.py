@@ -120,7 +120,8 @@ class LoadingCase:
 class SolverConfig:
     """petsc_options: PETSc options under the prefix ldpm_ (e.g. ksp_type = "cg"); the path
     following of nonlinear runs (docs/solvers.md): control, arc_length, newton,
-    initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_wall_time (s);
+    initial_strain_step, max_steps, stop_post_peak, max_axial_strain, max_lateral_strain
+    (targets: a run that reaches one is complete), max_wall_time (s);
     softening ("implicit", or "explicit": the tensile history held within each step) and
     explicit_tolerance (residual the held history may leave, x the peak force) and
     extrapolate (the held maxima extrapolated from the last step's growth, IMPL-EX);
@@ -140,6 +141,7 @@ class SolverConfig:
     max_steps: int = 3000
     stop_post_peak: float = 0.2
     max_axial_strain: float = 0.02
+    max_lateral_strain: float = 1.0
     max_wall_time: float = float("inf")
     softening: str = "implicit"
     explicit_tolerance: float = 0.005
@@ -316,6 +318,7 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.integer("max_steps", d.max_steps, lo=1, hi=10**6),
         t.number("stop_post_peak", d.stop_post_peak, lo=0.0, hi=1.0, hi_open=True),
         t.number("max_axial_strain", d.max_axial_strain, lo=0.0, hi=1.0, lo_open=True),
+        t.number("max_lateral_strain", d.max_lateral_strain, lo=0.0, hi=1.0, lo_open=True),
         t.number("max_wall_time", None, lo=0.0, lo_open=True, unit="s") or d.max_wall_time,
         t.choice("softening", ("implicit", "explicit"), d.softening),
         t.number("explicit_tolerance", d.explicit_tolerance, lo=0.0, hi=1.0, lo_open=True),

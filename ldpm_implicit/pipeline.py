@@ -214,6 +214,7 @@ def path_settings(case: Case):
     return PathSettings(control=sc.control, arc_length=sc.arc_length,
                         initial_strain_step=sc.initial_strain_step, max_steps=sc.max_steps,
                         stop_post_peak=sc.stop_post_peak, max_axial_strain=sc.max_axial_strain,
+                        max_lateral_strain=sc.max_lateral_strain,
                         max_wall_time=sc.max_wall_time,
                         explicit_tolerance=sc.explicit_tolerance, extrapolate=sc.extrapolate,
                         relaxation_steps=sc.relaxation_steps,

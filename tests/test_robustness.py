@@ -313,3 +313,15 @@ def test_resume_before_the_first_checkpoint_starts_again(tmp_path):
     out = tmp_path / "o"
     assert main(["run", str(case), "-o", str(out), "-q", "--resume"]) == 0
     assert _strict_json(out / "summary.json")["status"] == "finished"
+
+
+def test_the_lateral_strain_is_a_target(tmp_path):
+    from ldpm_implicit.io.curves import read_curve
+
+    text = IMPLEX + "max_lateral_strain = 0.0015\n"
+    out = tmp_path / "o"
+    assert main(["run", str(_case(tmp_path, text)), "-o", str(out), "-q"]) == 0
+    s = _strict_json(out / "summary.json")
+    assert "maximum lateral strain" in s["stop_reason"] and s["complete"]
+    lat = read_curve(out / "curve.csv")["lateral_strain"]
+    assert lat[-1] >= 0.0015 > lat[-2]

@@ -77,6 +77,7 @@ class PathSettings:
     max_steps: int = 3000
     stop_post_peak: float = 0.2            # stop below this fraction of the peak (0: never)
     max_axial_strain: float = 0.02
+    max_lateral_strain: float = 1.0        # stop at this lateral strain (a target, as above)
     max_wall_time: float = float("inf")    # s: stop (keeping every step) after this long
     jump_fraction: float = 0.25            # a drop of the load > this x peak in one step
     blind_ratio: float = 1e-3              # dissipation constraint blind below this
@@ -417,7 +418,8 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
             # largest secant energy so far
             first[control] = tau[control] = 1e-3 * max_secant
         prev_increment = dq[free]
-        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height)
+        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height,
+                                 rec.gauge / width)
         if reached:
             stop = reached
             break
@@ -431,13 +433,16 @@ def follow_path(system: System, settings: PathSettings, height: float, width: fl
 
 
 def target_reached(settings: PathSettings, lam: float, peak: float, passed_peak: bool,
-                   displacement: float, height: float) -> str | None:
+                   displacement: float, height: float, lateral_strain: float = 0.0
+                   ) -> str | None:
     """The stop reason if a run has reached one of its targets (the post-peak fraction, the
-    axial strain), else None: the stops every scheme shares."""
+    axial or the lateral strain), else None: the stops every scheme shares."""
     if passed_peak and settings.stop_post_peak > 0 and lam <= settings.stop_post_peak * peak:
         return f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
     if abs(displacement) / height >= settings.max_axial_strain:
         return f"maximum axial strain {settings.max_axial_strain} reached"
+    if abs(lateral_strain) >= settings.max_lateral_strain:
+        return f"maximum lateral strain {settings.max_lateral_strain} reached"
     return None
 
 

@@ -132,7 +132,8 @@ def explicit_path(system: System, settings, height: float, width: float,
         d = float(f_hat @ q)
         done_post = passed_peak and settings.stop_post_peak > 0 and \
             lam_new <= settings.stop_post_peak * peak
-        done_strain = abs(d) / height >= settings.max_axial_strain
+        done_strain = abs(d) / height >= settings.max_axial_strain or (
+            report is not None and abs(float(report @ q)) / width >= settings.max_lateral_strain)
         if n % ds.record_every == 0 or done_post or done_strain:
             kinetic = 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
             rec = StepRecord(len(records) + 1, lam_new, d,

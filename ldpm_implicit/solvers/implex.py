@@ -311,19 +311,25 @@ def implex_path(system: System, settings, height: float, width: float,
             tau_last = float(c @ Dq)
             tau = first
         else:
-            # grow below the target, hold between it and the tolerance, else shorten; near
-            # the shortest step an out-of-balance within the tolerance is not the step's
-            # (shorter ones leave as much: measured, 35 % of the steps of a paper specimen
-            # sat there), so the step grows out of it
+            # grow below the target, hold between it and the tolerance, else halve; near
+            # the shortest step an error over the target is not the step's (shorter
+            # ones leave as much: measured, 35 % of the steps of a paper specimen sat there;
+            # halving after each marked step there held two paper specimens at the shortest
+            # step for 10 000-17 000 steps), so the step grows out of it
             if err <= ix.target:
                 factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
-            elif err <= ix.tolerance:
-                factor = 1.5 if tau < 4 * min_tau else 1.0
+            elif tau < 4 * min_tau:
+                factor = 1.5
             else:
-                factor = 0.5
+                # a marked step halves the next before the peak (holding it there biased a
+                # small specimen's peak by +1.8 %); after it, where the law's jumps leave
+                # errors no step removes, it holds (halving: 4766 steps against 1609 to 20 %
+                # post-peak on a paper circles specimen)
+                factor = 1.0 if err <= ix.tolerance or passed_peak else 0.5
             tau = min(max(tau * factor, min_tau), ix.max_growth * first)
         tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
-        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height)
+        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height,
+                                 rec.gauge / width)
         if reached:
             stop = reached
             break
