@@ -325,3 +325,16 @@ def test_the_lateral_strain_is_a_target(tmp_path):
     assert "maximum lateral strain" in s["stop_reason"] and s["complete"]
     lat = read_curve(out / "curve.csv")["lateral_strain"]
     assert lat[-1] >= 0.0015 > lat[-2]
+
+
+def test_a_curve_cut_mid_row_reads_up_to_the_last_whole_step(tmp_path):
+    from ldpm_implicit.io.curves import read_curve
+
+    assert main(["run", str(_case(tmp_path)), "-o", str(tmp_path / "o"), "-q"]) == 0
+    text = (tmp_path / "o" / "curve.csv").read_text()
+    whole = read_curve(tmp_path / "o" / "curve.csv")
+    cut = tmp_path / "cut.csv"
+    cut.write_text(text[: len(text) - 5])              # a kill in the last row's write
+    c = read_curve(cut)
+    assert len(c["step"]) == len(whole["step"]) - 1
+    assert (c["axial_stress"] == whole["axial_stress"][:-1]).all()

@@ -52,9 +52,12 @@ def write_curve(path: str | Path, rows) -> None:
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:
     """curve.csv as columns (numbers as floats, ``control`` as strings)."""
-    lines = [ln for ln in Path(path).read_text().splitlines() if not ln.startswith("#")]
+    text = Path(path).read_text()
+    lines = [ln for ln in text.splitlines() if not ln.startswith("#")]
     names = lines[0].split(",")
     rows = [ln.split(",") for ln in lines[1:] if ln]
+    if rows and (not text.endswith("\n") or len(rows[-1]) != len(names)):
+        rows.pop()          # a row cut short by a kill: the steps before it are whole
     out = {}
     for j, name in enumerate(names):
         col = [r[j] for r in rows]
