@@ -256,6 +256,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     final summary follow. Returns (summary, curve rows)."""
     from .cases_lib import lateral_gauge
     from .io.curves import START_ROW, record_row
+    from .io.lattice_io import polygon_blocks
     from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu
     from .mechanics.model import build_model, force_controlled
     from .solvers.driver import follow_path
@@ -287,23 +288,29 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     bar = Progress(case.name, unit="step", enabled=progress and writes)
     signals = _Signals()
 
+    blocks = polygon_blocks(lattice) if writes else None     # the cells, drawn once
+
     def on_step(rec, q, state):
         ratio = rec.force / max(peak_of(), rec.force, 1e-300)
         bar.update(f"stress {rec.force / lattice.width:.4g} MPa ({ratio:.0%} of the peak), "
                    f"strain {rec.displacement / lattice.height:.3e}")
-        state = whole_state(system, state)      # MPI: every rank's points on rank 0
-        if not writes:
-            return
-        curve.append(record_row(rec, lattice.height, lattice.width))
-        fields = facet_fields(model, lattice, state)
+        if writes:
+            curve.append(record_row(rec, lattice.height, lattice.width))
         snap = book["snap"]
-        if rec.force >= snap["peak"][0]:
-            snap["peak"] = (rec.force, rec.step, fields["crack_opening"])
-        snap["last"] = (rec.step, fields["crack_opening"])
-        if snapshot_due(rec, snap, lattice):    # a time series for ParaView
+        # the same decisions on every rank (the gather below is collective)
+        is_peak = rec.force >= snap["peak"][0]
+        due = snapshot_due(rec, snap, lattice)
+        snap["last"] = (rec.step, state)          # its fields are drawn at the end
+        if not (is_peak or due):
+            return
+        whole = whole_state(system, state)        # MPI: every rank's points on rank 0
+        fields = facet_fields(model, lattice, whole) if writes else None
+        if is_peak:
+            snap["peak"] = (rec.force, rec.step, fields["crack_opening"] if writes else None)
+        if due and writes:                        # a time series for ParaView
             name = f"step_{rec.step:05d}"
             write_facet_fields_vtu(series / f"{name}_facets.vtu", lattice, fields)
-            write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q)
+            write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q, blocks)
             book["entries"].append((rec.displacement / lattice.height,
                                     f"series/{name}_facets.vtu"))
 
@@ -363,6 +370,12 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     else:
         summary.update({"stop_reason": error, "failures": [error]})
     summary["steps"] = len(res.records) if res is not None else max(len(rows) - 1, 0)
+    last_step, last_state = book["snap"]["last"]
+    if last_state is not None:                    # collective under MPI
+        whole = whole_state(system, last_state)
+        if writes:
+            book["snap"]["last"] = (last_step,
+                                    facet_fields(model, lattice, whole)["crack_opening"])
     system.destroy()
     if not writes:
         return summary, rows

@@ -10,12 +10,13 @@ from .files import write_text, write_with
 from .lattice_io import polygon_blocks
 
 
-def write_displacements_vtu(path: str | Path, lattice, q: np.ndarray) -> None:
-    """Cell polygons with cell data u, v (mm), theta (rad) and the displacement vector."""
+def write_displacements_vtu(path: str | Path, lattice, q: np.ndarray, blocks=None) -> None:
+    """Cell polygons with cell data u, v (mm), theta (rad) and the displacement vector;
+    ``blocks``: lattice_io.polygon_blocks(lattice), when drawn already (a time series)."""
     import meshio
 
     n = lattice.n_cells
-    points, cells, ids = polygon_blocks(lattice)
+    points, cells, ids = blocks if blocks is not None else polygon_blocks(lattice)
     u, v, th = q[0:3 * n:3], q[1:3 * n:3], q[2:3 * n:3]
     data = {"u": [u[s] for s in ids], "v": [v[s] for s in ids], "theta": [th[s] for s in ids],
             "displacement": [np.column_stack([u[s], v[s], 0 * u[s]]) for s in ids],

@@ -21,7 +21,7 @@ CHECKPOINT = "checkpoint.pkl"
 RUN_FILES = ("summary.json", "curve.csv", "curve.png", "cracks.png", "cracks.npz",
              "facets.pvd", "cells.pvd", "displacements.vtu",
              CHECKPOINT)
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 class RunDir:
