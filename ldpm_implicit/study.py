@@ -13,6 +13,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import signal
 import threading
 import time
 from dataclasses import dataclass
@@ -127,14 +128,24 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
 RESUMABLE = ("running", "interrupted", "stopped")
 
 
-def _watch_parent() -> None:
+_STOP = None        # in a worker: the study's stop event
+
+
+def _watch_parent(stop) -> None:
     """In a worker: exit as soon as the study's process is gone (kill -9 of the parent left
-    workers writing for ~20 s, one for ever)."""
+    workers writing for ~20 s, one for ever); when the study is interrupted (``stop``), stop
+    the run at its next step boundary with a checkpoint (SIGTERM to itself, which the run
+    notes), and exit after a minute in any case."""
+    global _STOP
+    _STOP = stop
     parent = os.getppid()
 
     def watch():
-        while os.getppid() == parent:
-            time.sleep(0.5)
+        while os.getppid() == parent and not stop.is_set():
+            time.sleep(0.2)
+        if os.getppid() == parent:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(60.0)
         os._exit(1)
 
     threading.Thread(target=watch, daemon=True).start()
@@ -147,6 +158,8 @@ def _run_one(job) -> tuple[str, int, str, dict]:
     from .config import Case
 
     t0 = time.perf_counter()
+    if _STOP is not None and _STOP.is_set():
+        return fam, seed, "not run (the study was interrupted)", {"wall_time_s": 0.0}
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint
@@ -179,18 +192,42 @@ def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict
     todo = [j for j in jobs if not _done(j[2])]
     failed = []
     bar = Progress(f"study {study.name}", total=len(todo), unit="specimen", enabled=progress)
+    def report(fam, seed, status, s):
+        peak = s.get("peak_stress")
+        bar.line(f"{fam} seed {seed}: {status}; peak "
+                 f"{'-' if peak is None else f'{peak:.2f} MPa'}, reached 20 %: "
+                 f"{'yes' if s.get('reached_20pct_post_peak') else 'no'}, "
+                 f"{s['wall_time_s']:.0f} s")
+        bar.update()
+        if status != "ok":
+            failed.append(f"{fam} seed {seed}: {status}")
+
     if todo:
         ctx = multiprocessing.get_context("spawn")      # PETSc must start in each process
-        with ctx.Pool(min(study.processes, len(todo)), initializer=_watch_parent) as pool:
-            for fam, seed, status, s in pool.imap_unordered(_run_one, todo):
-                peak = s.get("peak_stress")
-                bar.line(f"{fam} seed {seed}: {status}; peak "
-                         f"{'-' if peak is None else f'{peak:.2f} MPa'}, reached 20 %: "
-                         f"{'yes' if s.get('reached_20pct_post_peak') else 'no'}, "
-                         f"{s['wall_time_s']:.0f} s")
-                bar.update()
-                if status != "ok":
-                    failed.append(f"{fam} seed {seed}: {status}")
+        stop = ctx.Event()
+        pool = ctx.Pool(min(study.processes, len(todo)), initializer=_watch_parent,
+                        initargs=(stop,))
+        results = pool.imap_unordered(_run_one, todo)
+        try:
+            for item in results:
+                report(*item)
+            pool.close()
+        except KeyboardInterrupt:
+            # Ctrl-C or SIGTERM: each running specimen stops at its next step with a
+            # checkpoint (resumed by the next `ldpm study`), the queued ones are not started
+            stop.set()
+            deadline = time.monotonic() + 90.0
+            try:
+                while True:
+                    report(*results.next(timeout=max(0.1, deadline - time.monotonic())))
+            except (StopIteration, multiprocessing.TimeoutError, KeyboardInterrupt):
+                pass
+            pool.terminate()
+            bar.close()
+            write_study_outputs(study, out, jobs)
+            raise
+        finally:
+            pool.join()
     bar.close()
     write_study_outputs(study, out, jobs)
     return {"ran": len(todo), "skipped": len(jobs) - len(todo), "failed": failed}
@@ -269,7 +306,8 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
         ax.fill_between(1e3 * grid, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.2)
     ax.set_xlabel("axial strain (‰)")
     ax.set_ylabel("axial stress (MPa)")
-    ax.legend(fontsize=7)
+    if curves:
+        ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     fig.tight_layout()
     write_with(out / "mean_curves.png", lambda t: fig.savefig(t, dpi=150))

@@ -338,3 +338,21 @@ def test_a_curve_cut_mid_row_reads_up_to_the_last_whole_step(tmp_path):
     c = read_curve(cut)
     assert len(c["step"]) == len(whole["step"]) - 1
     assert (c["axial_stress"] == whole["axial_stress"][:-1]).all()
+
+
+def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, capsys):
+    (tmp_path / "fam_a.toml").write_text(IMPLEX.split("[loading]")[0])
+    study = tmp_path / "s.toml"
+    study.write_text('families = ["a"]\nseeds = [1, 2]\nprefix = "fam_"\nprocesses = 2\n'
+                     '[overrides.loading]\nkind = "compression"\n[overrides.solver]\n'
+                     'scheme = "implex"\ncontrol = "indirect"\n')
+    out = tmp_path / "o"
+    code = _kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
+                      out / "a" / "seed_1" / "curve.csv", 40, signal.SIGTERM)
+    assert code == 4
+    for seed in (1, 2):
+        s = _strict_json(out / "a" / f"seed_{seed}" / "summary.json")
+        assert s["status"] in ("interrupted", "finished")
+    assert main(["study", str(study), "-o", str(out), "-q"]) == 0
+    s = _strict_json(out / "a" / "seed_1" / "summary.json")
+    assert s["status"] == "finished" and s["resumed_from_step"] >= 40

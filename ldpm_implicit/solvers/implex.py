@@ -236,7 +236,7 @@ def implex_path(system: System, settings, height: float, width: float,
             system.state = res.state
             passage = relax(system, q_new, f_new, masses, energy, scale, ix.target, height,
                             density=settings.dynamics.density)
-            if passage.error <= ix.tolerance:
+            if passage.error <= ix.diverged:   # marked; the next steps correct the rest
                 damping_work += passage.damping_work
                 q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
                 res = SimpleNamespace(state=passage.state)
