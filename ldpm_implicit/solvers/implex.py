@@ -50,7 +50,7 @@ from .static import System, respond, solve_free
 IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
                "de_prev", "tau_last", "tau", "c", "peak", "passed_peak", "factorizations",
                "corrections", "trusted", "jump_work", "step", "gauge", "damping_work",
-               "evaluations", "state")
+               "evaluations", "over_run", "state")
 
 
 @dataclass(frozen=True)
@@ -67,7 +67,8 @@ class ImplexSettings:
     feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
     energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
     min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
-    diverged: float = 0.1            # out-of-balance at which a run stops as diverged
+    diverged: float = 0.1            # out-of-balance at which a step takes a dynamic passage
+    stuck_steps: int = 0             # > 0: or the n-th in a row over the tolerance (off)
     extrapolate: bool = True         # the branch taken at the extrapolated strains
 
 
@@ -179,14 +180,14 @@ def implex_path(system: System, settings, height: float, width: float,
     factorizations = corrections = 0
     trusted = True
     jump_work = damping_work = 0.0
-    evaluations = 0
+    evaluations = over_run = 0
     step = 0
     stop = f"maximum number of steps ({settings.max_steps}) reached"
     complete = True
     if resume is not None:
         (q, lam, f_n, energy, records, failures, eps_n, de_last, de_prev, tau_last, tau, c,
          peak, passed_peak, factorizations, corrections, trusted, jump_work, step, gauge,
-         damping_work, evaluations, system.state) = (resume[k] for k in IMPLEX_LOOP)
+         damping_work, evaluations, over_run, system.state) = (resume[k] for k in IMPLEX_LOOP)
     while step < settings.max_steps:
         if why := out_of_time(settings, t_start):
             stop, complete = why, False
@@ -224,9 +225,17 @@ def implex_path(system: System, settings, height: float, width: float,
             factorizations += n
             corrections += n
         passage = None
-        if np.isfinite(err) and err > ix.diverged and masses is not None and asm.size == 1:
-            # no equilibrium near the step (a fragment released: marking it and going on
-            # once ran a paper specimen's load to 3.4 x its peak): the step's work booked
+        # a step over `diverged` has no equilibrium near it; so, optionally, has the
+        # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
+        # measured, it took a paper circles specimen to 20 % post-peak in 2322 steps instead
+        # of 2729 and 84 s instead of 234 s, where 760 steps sat at 1.8 %, but it put a
+        # 30 x 60 mm specimen onto a branch that regained 0.99 x its peak out to 2 % strain)
+        stuck = (ix.stuck_steps > 0 and passed_peak and err > ix.tolerance
+                 and over_run + 1 >= ix.stuck_steps)
+        if (np.isfinite(err) and (err > ix.diverged or stuck) and masses is not None
+                and asm.size == 1):
+            # (a fragment released: marking it and going on once ran a paper specimen's
+            # load to 3.4 x its peak): the step's work booked
             # along the law, then the cells move dynamically at the fixed platen to the
             # next equilibrium (explicit_dynamics.relax), the damping's work booked
             before = energy.external - energy.internal
@@ -284,6 +293,7 @@ def implex_path(system: System, settings, height: float, width: float,
                          f_hat)
             jump_work += energy.external - energy.internal - before
         trusted = not jump
+        over_run = over_run + 1 if err > ix.tolerance and passage is None else 0
         eps_new = model.kin.strains(q_new, system.points)
         de_prev, de_last = de_last, np.array(eps_new) - np.array(eps_n)
         eps_n = eps_new
