@@ -16,16 +16,23 @@ from pathlib import Path
 
 import numpy as np
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 FAMILIES = ("circles", "ellipses_2", "ellipses_3", "squares", "rectangles_2", "rectangles_3")
 
 
 def load(out: Path) -> dict[str, list[dict]]:
+    from ldpm_implicit.io.curves import read_curve
+
     runs: dict[str, list[dict]] = {}
     for fam in FAMILIES:
         for d in sorted((out / fam).glob("seed_*")):
             s = d / "summary.json"
             data = json.loads(s.read_text()) if s.exists() else {}
             if "stop_reason" in data:           # a finished run (not one still generating)
+                # dynamic passages: the steps whose damping work grew
+                visc = read_curve(d / "curve.csv")["viscous_work"]
+                data["passages"] = int((np.diff(visc) > 0).sum())
                 runs.setdefault(fam, []).append(data)
     return runs
 
@@ -49,9 +56,9 @@ def main(out: Path) -> None:
     runs = load(out)
     print("| family | n | peak (MPa) | strain at peak (‰) | E_apparent (MPa) | "
           "post-peak energy to 20 % (N mm/mm) | softening modulus vs lateral strain (MPa) | "
-          "reached 20 % | max out-of-balance | jump steps | energy residual | jump work | "
-          "complete |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "reached 20 % | max out-of-balance | jump steps | passages | energy residual | "
+          "jump work | complete | steps | wall (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for fam, ss in runs.items():
         pk = stats(s["peak_stress"] for s in ss)
         ep = stats(s.get("strain_at_peak") for s in ss)
@@ -65,9 +72,12 @@ def main(out: Path) -> None:
         print(f"| {fam} | {len(ss)} | {pk[0]:.2f} ± {pk[1]:.2f} | {1e3 * ep[0]:.2f} | "
               f"{E[0]:.0f} | {W[0]:.0f} ± {W[1]:.0f} ({W[3]}) | {H[0]:.0f} ± {H[1]:.0f} "
               f"({H[3]}) | {sum(bool(s.get('reached_20pct_post_peak')) for s in ss)} | "
-              f"{oob:.2%} | {min(jumps)}–{max(jumps)} | ≤ {max(eres):.1%} | "
+              f"{oob:.2%} | {min(jumps)}–{max(jumps)} | "
+              f"{sum(s['passages'] for s in ss)} | ≤ {max(eres):.1%} | "
               f"{min(jw):+.1%} … {max(jw):+.1%} | "
-              f"{sum(bool(s.get('complete')) for s in ss)} |")
+              f"{sum(bool(s.get('complete')) for s in ss)} | "
+              f"{min(s['steps'] for s in ss)}–{max(s['steps'] for s in ss)} | "
+              f"{min(s['wall_time_s'] for s in ss):.0f}–{max(s['wall_time_s'] for s in ss):.0f} |")
     print()
     for key, label in (("peak_stress", "peak"), ("post_peak_energy", "post-peak energy"),
                        ("softening_modulus_lateral", "softening modulus")):

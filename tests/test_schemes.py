@@ -168,3 +168,23 @@ def test_implex_converges_as_its_step_is_halved():
         scheme="explicit_dynamics", stop_post_peak=0.9,
         dynamics=DynamicsSettings(periods_per_permil=60.0)))
     assert abs(p2 / stress.max() - 1) <= 0.01
+
+
+def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
+    """30 x 60 mm, seed 2, 40 % aggregates: a step past the peak stays 95 % out of balance after its
+    corrections; the cells move dynamically at the fixed platen to the next equilibrium
+    (measured: 1918 explicit steps, ending at 1.55 %), the damping's work is booked, and the
+    run reaches 20 % post-peak with its energy closed (measured +0.02 %). Without the
+    passage the run stopped there as diverged."""
+    case = tmp_path / "case.toml"
+    case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
+                                                                  "fraction = 0.4")
+                    + 'control = "indirect"\nscheme = "implex"\n')
+    assert main(["run", str(case), "-o", str(tmp_path / "o"), "-q"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    c = read_curve(tmp_path / "o" / "curve.csv")
+    assert s["complete"] and s["reached_20pct_post_peak"]
+    assert any("dynamic passage" in f for f in s["failures"])
+    step = int(np.flatnonzero(np.diff(c["viscous_work"]) > 0)[0]) + 1
+    assert c["jump"][step] == 1 and c["viscous_work"][-1] > 0
+    assert abs(s["energy_residual"]) < 0.01
