@@ -188,3 +188,28 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     step = int(np.flatnonzero(np.diff(c["viscous_work"]) > 0)[0]) + 1
     assert c["jump"][step] == 1 and c["viscous_work"][-1] > 0
     assert abs(s["energy_residual"]) < 0.01
+
+
+def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path, monkeypatch):
+    """The energy rule of the step control: with a tolerance of 1e-5 of the external work,
+    the steps whose residual work exceeds it must be marked as jumps (on this specimen the
+    default 0.2 % marks none by work: measured max 0.08 %), and the marked work booked."""
+    from dataclasses import replace
+
+    import ldpm_implicit.pipeline as pipeline
+
+    settings = pipeline.path_settings
+
+    def strict(case):
+        p = settings(case)
+        return replace(p, implex=replace(p.implex, energy_tolerance=1e-5))
+
+    case = tmp_path / "case.toml"
+    case.write_text(CASE + 'control = "indirect"\nscheme = "implex"\nstop_post_peak = 0.5\n')
+    assert main(["run", str(case), "-o", str(tmp_path / "a"), "-q"]) == 0
+    monkeypatch.setattr(pipeline, "path_settings", strict)
+    assert main(["run", str(case), "-o", str(tmp_path / "b"), "-q"]) == 0
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in "ab")
+    assert b["jump_steps"] > a["jump_steps"] + 10
+    s = json.loads((tmp_path / "b" / "summary.json").read_text())
+    assert sum("of work in one step" in f for f in s["failures"]) > 0
