@@ -69,6 +69,8 @@ class ImplexSettings:
     min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
     diverged: float = 0.1            # out-of-balance at which a step takes a dynamic passage
     stuck_steps: int = 0             # > 0: or the n-th in a row over the tolerance (off)
+    passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
+    #                                  sigma_t / E0 along the failed step
     extrapolate: bool = True         # the branch taken at the extrapolated strains
 
 
@@ -229,15 +231,27 @@ def implex_path(system: System, settings, height: float, width: float,
         # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
         # measured, it took a paper circles specimen to 20 % post-peak in 2322 steps instead
         # of 2729 and 84 s instead of 234 s, where 760 steps sat at 1.8 %, but it put a
-        # 30 x 60 mm specimen onto a branch that regained 0.99 x its peak out to 2 % strain)
+        # 30 x 60 mm specimen onto a branch that regained 0.99 x its peak out to 2 % strain,
+        # from either start of the passage)
         stuck = (ix.stuck_steps > 0 and passed_peak and err > ix.tolerance
                  and over_run + 1 >= ix.stuck_steps)
         if (np.isfinite(err) and (err > ix.diverged or stuck) and masses is not None
                 and asm.size == 1):
             # (a fragment released: marking it and going on once ran a paper specimen's
-            # load to 3.4 x its peak): the step's work booked
-            # along the law, then the cells move dynamically at the fixed platen to the
-            # next equilibrium (explicit_dynamics.relax), the damping's work booked
+            # load to 3.4 x its peak). The cells start from the committed state moved a
+            # little along the failed step (the mechanism it found), the largest facet
+            # strain increment at most `passage_strain`: the failed step's own solution
+            # crushed facets (booked as -1278 x the external work of jump work on a paper
+            # specimen, and committed as compaction history). Then they move dynamically
+            # at that fixed platen to the next equilibrium (explicit_dynamics.relax), the
+            # step's work booked along the law and the damping's in viscous_work
+            dq = q_new - q
+            de = np.abs(np.array(model.kin.strains(dq, system.points)[:2]))
+            alpha = min(1.0, ix.passage_strain * p.sigma_t / p.E0 / max(
+                -asm.sum_over_ranks(-float(de.max(initial=0.0)), op="min"), 1e-300))
+            q_new = q + alpha * dq
+            f_new, res = respond(system, q_new, "none")
+            lam_new = float(f_new[free] @ fh) / float(fh @ fh)
             before = energy.external - energy.internal
             account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q,
                          lam, f_hat)
