@@ -15,13 +15,13 @@ import numpy as np
 
 from .config import Case
 from .errors import CaseError
-from .io.files import write_json, write_with
+from .io.files import write_json
 from .io.progress import Progress
 from .io.run_dir import CurveWriter, RunDir, cached_summary
+from .io.run_outputs import finish_outputs, snapshot_due, whole_state
 
 # a run's status and the exit code ``ldpm`` gives for it (README, "Exit codes")
 EXIT_CODES = {"finished": 0, "failed": 3, "stopped": 4, "interrupted": 4}
-ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its energy closed
 CHECKPOINT_EVERY = 200    # steps between checkpoints (and one at every stop)
 CHECKPOINT_SECONDS = 30.0  # ... and at most this long between two
 # bounds on the work a case may ask for (``allow_large`` lifts them): a typo in a size or a
@@ -380,7 +380,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     if not writes:
         return summary, rows
     curve.close()
-    _finish_outputs(rd, book, meso, lattice, rows, summary, case)
+    finish_outputs(rd, book, meso, lattice, rows, summary, case)
     if status == "finished":
         rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
                             "loop_step": summary["steps"], "book": {}})
@@ -388,64 +388,3 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         save(last["loop"])           # every stop leaves a checkpoint of its last step
     rd.write_summary(summary)
     return summary, rows
-
-
-def _finish_outputs(rd: RunDir, book: dict, meso, lattice, rows, summary: dict,
-                    case: Case) -> None:
-    """The collections, crack figures and curve measures of a run (stopped or not)."""
-    from .io.curves import curve_summary, save_curve_png
-    from .io.plots import save_cracks
-    from .io.results import write_pvd
-
-    entries, snap = book["entries"], book["snap"]
-    write_pvd(rd.path / "facets.pvd", entries)
-    write_pvd(rd.path / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
-    if snap["last"][0] is not None:
-        segs = lattice.half_segments()
-        save_cracks(rd.path / "cracks.png",
-                    [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
-                     (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
-        write_with(rd.path / "cracks.npz", lambda t: np.savez_compressed(
-            t, segments=segs, peak=snap["peak"][2], end=snap["last"][1]))
-    if len(rows) > 1:
-        load = case.require_loading()
-        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})")
-        summary.update(curve_summary(rows, case.solver.stop_post_peak or 0.2))
-        # the run says where it is not exact (docs/solvers.md, "Step schemes")
-        summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
-        if not summary["energy_closed"]:
-            summary["failures"].append(
-                f"energy residual {summary['energy_residual']:+.2%} of the external work, "
-                f"over {ENERGY_TOLERANCE:.0%}")
-    else:
-        summary.update({"peak_stress": None, "strain_at_peak": None, "peak_passed": False})
-
-
-def whole_state(system, state):
-    """The facet state of every point (on rank 0; None on the others under MPI)."""
-    asm = system.assembler
-    if asm.size == 1:
-        return state
-    parts = {f.name: asm.gather_points(getattr(state, f.name))
-             for f in dataclasses.fields(state)}
-    if asm.rank != 0:
-        return None
-    parts["yielded"] = parts["yielded"].astype(bool)
-    return type(state)(**parts)
-
-
-def snapshot_due(rec, snap: dict, lattice) -> bool:
-    """A ParaView snapshot at the first step and then wherever the stress (by 2 % of the
-    peak so far), the axial or the lateral strain (by 2 % of its value, at least 1e-5)
-    moved since the last one: a few hundred files however short the steps are (every 5th
-    step wrote 7600 files for a 19 000-step run)."""
-    now = (rec.force / lattice.width, rec.displacement / lattice.height, rec.gauge / lattice.width)
-    last = snap.get("written")
-    peak = max(snap.get("peak_stress", 0.0), now[0])
-    snap["peak_stress"] = peak
-    due = last is None or (abs(now[0] - last[0]) >= 0.02 * peak
-                           or any(abs(a - b) >= max(0.02 * abs(a), 1e-5)
-                                  for a, b in zip(now[1:], last[1:])))
-    if due:
-        snap["written"] = now
-    return due

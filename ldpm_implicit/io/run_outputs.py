@@ -1,0 +1,74 @@
+"""The outputs a nonlinear run draws from its steps: the facet state of every point (MPI:
+gathered to rank 0), when a ParaView snapshot is due, and the files of the end (the
+collections, crack figures, curve measures)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .files import write_with
+
+ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its energy closed
+
+
+def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> None:
+    """The collections, crack figures and curve measures of a run (stopped or not) in the
+    run directory ``rd`` (io.run_dir.RunDir); ``case``: its config.Case."""
+    from .curves import curve_summary, save_curve_png
+    from .plots import save_cracks
+    from .results import write_pvd
+
+    entries, snap = book["entries"], book["snap"]
+    write_pvd(rd.path / "facets.pvd", entries)
+    write_pvd(rd.path / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
+    if snap["last"][0] is not None:
+        segs = lattice.half_segments()
+        save_cracks(rd.path / "cracks.png",
+                    [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
+                     (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
+        write_with(rd.path / "cracks.npz", lambda t: np.savez_compressed(
+            t, segments=segs, peak=snap["peak"][2], end=snap["last"][1]))
+    if len(rows) > 1:
+        load = case.require_loading()
+        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})")
+        summary.update(curve_summary(rows, case.solver.stop_post_peak or 0.2))
+        # the run says where it is not exact (docs/solvers.md, "Step schemes")
+        summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
+        if not summary["energy_closed"]:
+            summary["failures"].append(
+                f"energy residual {summary['energy_residual']:+.2%} of the external work, "
+                f"over {ENERGY_TOLERANCE:.0%}")
+    else:
+        summary.update({"peak_stress": None, "strain_at_peak": None, "peak_passed": False})
+
+
+def whole_state(system, state):
+    """The facet state of every point (on rank 0; None on the others under MPI)."""
+    asm = system.assembler
+    if asm.size == 1:
+        return state
+    parts = {f.name: asm.gather_points(getattr(state, f.name))
+             for f in dataclasses.fields(state)}
+    if asm.rank != 0:
+        return None
+    parts["yielded"] = parts["yielded"].astype(bool)
+    return type(state)(**parts)
+
+
+def snapshot_due(rec, snap: dict, lattice) -> bool:
+    """A ParaView snapshot at the first step and then wherever the stress (by 2 % of the
+    peak so far), the axial or the lateral strain (by 2 % of its value, at least 1e-5)
+    moved since the last one: a few hundred files however short the steps are (every 5th
+    step wrote 7600 files for a 19 000-step run)."""
+    now = (rec.force / lattice.width, rec.displacement / lattice.height, rec.gauge / lattice.width)
+    last = snap.get("written")
+    peak = max(snap.get("peak_stress", 0.0), now[0])
+    snap["peak_stress"] = peak
+    due = last is None or (abs(now[0] - last[0]) >= 0.02 * peak
+                           or any(abs(a - b) >= max(0.02 * abs(a), 1e-5)
+                                  for a, b in zip(now[1:], last[1:])))
+    if due:
+        snap["written"] = now
+    return due
