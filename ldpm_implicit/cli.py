@@ -162,14 +162,14 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
 def _refuse_run_folder(out: Path, overwrite: bool) -> None:
     """generate/tessellate must not replace a run's summary: refused unless --overwrite."""
     from .io.files import read_json
-    from .io.run_dir import RunDir
+    from .io.run_dir import clear_run_files
 
     s = read_json(out / "summary.json") or {}
     if "law" in s:
         if not overwrite:
             raise CaseError(f"{out}: holds the results of a run ({s.get('case')!r}); "
                             "--overwrite replaces them")
-        RunDir(out, "", "overwrite")
+        clear_run_files(out)
 
 
 def cmd_generate(args: argparse.Namespace) -> int:

@@ -370,17 +370,20 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     else:
         summary.update({"stop_reason": error, "failures": [error]})
     summary["steps"] = len(res.records) if res is not None else max(len(rows) - 1, 0)
+    # the end's crack openings for the figures; the book itself keeps the state (a
+    # checkpoint of a stop saves it, and a resumed run draws its end from it)
     last_step, last_state = book["snap"]["last"]
+    drawn = book
     if last_state is not None:                    # collective under MPI
         whole = whole_state(system, last_state)
         if writes:
-            book["snap"]["last"] = (last_step,
-                                    facet_fields(model, lattice, whole)["crack_opening"])
+            end = (last_step, facet_fields(model, lattice, whole)["crack_opening"])
+            drawn = {**book, "snap": {**book["snap"], "last": end}}
     system.destroy()
     if not writes:
         return summary, rows
     curve.close()
-    finish_outputs(rd, book, meso, lattice, rows, summary, case)
+    finish_outputs(rd, drawn, meso, lattice, rows, summary, case)
     if status == "finished":
         rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
                             "loop_step": summary["steps"], "book": {}})

@@ -234,10 +234,15 @@ def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict
 
 
 def _done(d: Path) -> bool:
-    s = read_json(d / "summary.json")
+    return _is_done(read_json(d / "summary.json"), read_curve_safe(d / "curve.csv"))
+
+
+def _is_done(s: dict | None, curve: dict | None) -> bool:
+    """A specimen is done when its summary says it finished (with a readable curve) or
+    failed with a reason."""
     if s is None or "stop_reason" not in s or s.get("status") in RESUMABLE:
         return False
-    return s.get("status") == "failed" or read_curve_safe(d / "curve.csv") is not None
+    return s.get("status") == "failed" or curve is not None
 
 
 def read_curve_safe(path: Path):
@@ -255,12 +260,15 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
     from .io.particles import read_particles
     from .io.plots import _pyplot, draw_mesostructure, save_cracks
 
-    rows, curves, specimens = [], {}, []
+    rows, curves, specimens, done = [], {}, [], set()
     for fam, seed, d in jobs:
-        s = read_json(d / "summary.json") or {}
-        specimens.append((fam, seed, s))
+        s = read_json(d / "summary.json")
         c = read_curve_safe(d / "curve.csv")
-        if not _done(d) or s.get("status") == "failed" or c is None:
+        specimens.append((fam, seed, s or {}))
+        if not _is_done(s, c):
+            continue
+        done.add(d)
+        if s.get("status") == "failed" or c is None:
             continue
         curves.setdefault(fam, []).append(c)
         rows.append((fam, seed, s))
@@ -313,7 +321,7 @@ def write_study_outputs(study: Study, out: Path, jobs) -> None:
     write_with(out / "mean_curves.png", lambda t: fig.savefig(t, dpi=150))
     plt.close(fig)
     firsts = [(fam, d) for fam in study.families for f, _, d in jobs
-              if f == fam and _done(d) and (d / "particles.csv").exists()]
+              if f == fam and d in done and (d / "particles.csv").exists()]
     seen, panels, mesos = set(), [], []
     for fam, d in firsts:
         if fam in seen:

@@ -356,3 +356,15 @@ def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, cap
     assert main(["study", str(study), "-o", str(out), "-q"]) == 0
     s = _strict_json(out / "a" / "seed_1" / "summary.json")
     assert s["status"] == "finished" and s["resumed_from_step"] >= 40
+
+
+def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):
+    """A run at its step cap resumed: no step is left, the end is drawn from the saved
+    state (the stop's checkpoint once held the end's crack openings instead: a crash)."""
+    text = SMALL.format(width=30.0) + "[solver]\nmax_steps = 4\n"
+    case, out = _case(tmp_path, text), tmp_path / "o"
+    assert main(["run", str(case), "-o", str(out), "-q"]) == 3
+    curve = (out / "curve.csv").read_bytes()
+    assert main(["run", str(case), "-o", str(out), "-q", "--resume"]) == 3
+    assert (out / "curve.csv").read_bytes() == curve
+    assert _strict_json(out / "summary.json")["steps"] == 4

@@ -30,7 +30,6 @@ class RunDir:
     def __init__(self, path: str | Path, run_hash: str, mode: str = "new", rank: int = 0):
         self.path = output_dir(path)
         self.run_hash = run_hash
-        self.mode = mode
         self.checkpoint = None
         if rank != 0:            # MPI: rank 0 alone checks, clears and writes
             return
@@ -44,7 +43,6 @@ class RunDir:
         elif mode == "resume":
             self.checkpoint = self._read_checkpoint()
         else:
-            self.checkpoint = None
             if "law" in old and mode != "overwrite":
                 raise CaseError(f"{self.path}: holds the results of a run ({old.get('case')!r},"
                                 f" status {old.get('status', 'finished')}); --overwrite "
@@ -53,10 +51,7 @@ class RunDir:
                 self.clear()
 
     def clear(self) -> None:
-        """Remove a previous run's files and series (not the generation's particles)."""
-        for name in RUN_FILES:
-            (self.path / name).unlink(missing_ok=True)
-        shutil.rmtree(self.path / "series", ignore_errors=True)
+        clear_run_files(self.path)
 
     def _read_checkpoint(self) -> dict:
         f = self.path / CHECKPOINT
@@ -84,6 +79,13 @@ class RunDir:
 
     def write_summary(self, summary: dict) -> None:
         write_json(self.path / "summary.json", summary)
+
+
+def clear_run_files(path: Path) -> None:
+    """Remove a previous run's files and series (not the generation's particles)."""
+    for name in RUN_FILES:
+        (path / name).unlink(missing_ok=True)
+    shutil.rmtree(path / "series", ignore_errors=True)
 
 
 def cached_summary(path: Path, stage: str, wanted: str) -> dict | None:

@@ -50,6 +50,15 @@ def lumped_masses(lattice, density: float) -> np.ndarray:
     return out
 
 
+def axial_period(params, height: float, density: float) -> float:
+    """T = 2 H / c (s), c = sqrt(E / rho) with the ideal network's affine modulus
+    E = 2 E0 (1 + alpha) / (3 + alpha) (docs/theory.md), an upper bound of the lattice's
+    (measuring it costs a solve): T is at most the real one, so a loading is if anything
+    faster than periods_per_permil says."""
+    E = params.E0 * 2 * (1 + params.alpha) / (3 + params.alpha)
+    return 2 * height / np.sqrt(E / density)
+
+
 def _omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
     """Gershgorin bound of omega_max^2 over the dynamic DOFs (elastic K, serial)."""
     asm = system.assembler
@@ -84,11 +93,7 @@ def explicit_path(system: System, settings, height: float, width: float,
     report = lateral if lateral is not None else gauge
     w_max = _omega_max(system, masses, dyn)
     dt = ds.safety * 2.0 / w_max
-    # axial period from the ideal network's affine modulus 2 E0 (1 + alpha) / (3 + alpha)
-    # (docs/theory.md), an upper bound of the lattice's (measuring it costs a solve): T is at
-    # most the real one, so the loading is if anything faster than periods_per_permil says
-    E = model.params.E0 * 2 * (1 + model.params.alpha) / (3 + model.params.alpha)
-    period = 2 * height / np.sqrt(E / ds.density)
+    period = axial_period(model.params, height, ds.density)
     v0 = 1e-3 * height / (ds.periods_per_permil * period)
     t_ramp = 2 * period
     c_damp = 2 * ds.damping * (2 * np.pi / period)
@@ -160,7 +165,6 @@ def explicit_path(system: System, settings, height: float, width: float,
     return out
 
 
-
 @dataclass
 class Passage:
     """The end of a dynamic passage (``relax``): the state reached, its platen force, the
@@ -192,8 +196,7 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
     driven = int(np.flatnonzero(f_hat)[0])
     dyn = asm.free[asm.free != driven]
     dt = 0.8 * 2.0 / _omega_max(system, masses, dyn)
-    E = model.params.E0 * 2 * (1 + model.params.alpha) / (3 + model.params.alpha)
-    period = 2 * height / np.sqrt(E / density)
+    period = axial_period(model.params, height, density)
     c_damp = 2 * damping * (2 * np.pi / period)
     minv = np.zeros(model.n_dofs)
     minv[dyn] = 1.0 / masses[dyn]

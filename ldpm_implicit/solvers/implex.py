@@ -292,10 +292,10 @@ def implex_path(system: System, settings, height: float, width: float,
         # the work the out-of-balance force did in the step: a step in balance whose cells
         # moved far (a fragment released) is a jump too (measured: one such step held 6 %
         # of a specimen's external work)
+        # (a passage's work is booked already: the step's along the law, the damping's)
         residual_work = energy.external - energy.internal - before
-        if passage is not None:
-            pass             # its work is booked: the step's along the law, the damping's
-        elif abs(residual_work) > ix.energy_tolerance * abs(energy.external) and not jump:
+        if (passage is None and not jump
+                and abs(residual_work) > ix.energy_tolerance * abs(energy.external)):
             jump = True
             failures.append((step, f"implex: the out-of-balance did {residual_work:.3g} "
                                    "N mm/mm of work in one step (a jump)"))
