@@ -21,9 +21,19 @@ from ldpm_implicit.config import read_case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
 from ldpm_implicit.mechanics.model import build_model  # noqa: E402
-from ldpm_implicit.solvers.linear import LinearSolver, factor_packages  # noqa: E402
+from ldpm_implicit.solvers.linear import (  # noqa: E402
+    LinearSolver,
+    default_factor_package,
+    factor_packages,
+)
 from ldpm_implicit.solvers.static import make_system, respond  # noqa: E402
 from ldpm_implicit.tessellation import tessellate  # noqa: E402
+
+
+def default_package(n: int) -> str:
+    """The name in the table of the default factorization for n unknowns (serial)."""
+    package = default_factor_package(False, n)
+    return "petsc (amd)" if package == "petsc" else package
 
 
 def best(fn, repeats=5):
@@ -40,7 +50,7 @@ def main() -> None:
           "facet law + assembly (s) | factorization + solve (s) | assembly / factorization | "
           "per package: factor + solve (s) |")
     print("|---|---|---|---|---|---|---|---|")
-    for scale in (1, 4):
+    for scale in (1, 2, 4):
         print(measure(scale))
 
 
@@ -60,11 +70,13 @@ def measure(scale: int) -> str:
     t_asm = best(lambda: (asm.internal_force(res.sigma_N, res.sigma_T),
                           asm.tangent(res.tangent)))
     per_package = {}
-    for package in ["petsc"] + factor_packages():
-        if package == "superlu_dist":
-            continue
-        solver = LinearSolver(asm.A, {"pc_factor_mat_solver_type": package},
-                              prefix=f"bench_{package}_")
+    choices = {"petsc (amd)": {"pc_factor_mat_solver_type": "petsc",
+                               "pc_factor_mat_ordering_type": "amd"},
+               "petsc (nd)": {"pc_factor_mat_solver_type": "petsc"}}
+    choices.update({p: {"pc_factor_mat_solver_type": p} for p in factor_packages()
+                    if p != "superlu_dist"})
+    for package, options in choices.items():
+        solver = LinearSolver(asm.A, options, prefix=f"bench_{package.split()[0]}_")
         asm.set_rhs(np.ones(asm.n_free))
 
         def factor_and_solve(solver=solver):
@@ -74,7 +86,7 @@ def measure(scale: int) -> str:
 
         per_package[package] = best(factor_and_solve, 3)
         solver.destroy()
-    t_fac = per_package.get("mumps", per_package["petsc"])
+    t_fac = per_package[default_package(asm.n_free)]
     pk = ", ".join(f"{k} {v:.3f}" for k, v in per_package.items())
     system.destroy()
     return (f"| circles {150 * scale} x {300 * scale} | {asm.n_free} | {model.kin.n_points} | "

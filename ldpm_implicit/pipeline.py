@@ -370,6 +370,9 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     else:
         summary.update({"stop_reason": error, "failures": [error]})
     summary["steps"] = len(res.records) if res is not None else max(len(rows) - 1, 0)
+    summary["solver"] = system.solver.description     # as it ended (a fallback: said)
+    if system.solver.fallback_note:
+        summary["failures"].insert(0, system.solver.fallback_note)
     # the end's crack openings for the figures; the book itself keeps the state (a
     # checkpoint of a stop saves it, and a resumed run draws its end from it)
     last_step, last_state = book["snap"]["last"]

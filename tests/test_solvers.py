@@ -12,10 +12,10 @@ from ldpm_implicit.solvers.static import make_system
 P = FacetParams()
 
 
-def run_chain(n, control, **kw):
+def run_chain(n, control, petsc_options=None, **kw):
     chain = Chain(n)
     model = chain.model(P)
-    system = make_system(model)
+    system = make_system(model, petsc_options)
     gauge = np.zeros(model.n_dofs)          # the opening of the weak facet
     gauge[3 * (chain.weak + 1) + 1], gauge[3 * chain.weak + 1] = 1.0, -1.0
     settings = PathSettings(control=control, initial_strain_step=2e-6, stop_post_peak=0.1,
@@ -268,8 +268,10 @@ def test_loose_steps_in_a_row_hand_over_to_relaxation_and_back():
     """A force tolerance no step can reach (1e-15) makes every step a loose one: after five
     the control hands over to relaxation, whose damped Newton cannot converge either, so it
     takes a linearly implicit step; in equilibrium again the control resumes, and the path
-    is still the closed form (no snap-back with n = 3)."""
+    is still the closed form (no snap-back with n = 3). MUMPS: its rounding leaves more than
+    1e-15 (PETSc's own LU, the default here, happens to reach it on this 3-cell chain)."""
     chain, result = run_chain(3, "displacement", relaxation_steps=50, fallback=False,
+                              petsc_options={"pc_factor_mat_solver_type": "mumps"},
                               newton=NewtonSettings(tol_force=1e-15, tol_energy=0.0,
                                                     max_iterations=4))
     messages = [m for _, m in result.failures]

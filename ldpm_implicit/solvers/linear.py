@@ -1,11 +1,17 @@
 """Linear solves through a PETSc KSP configured from the options database.
 
 Defaults (pushed under the prefix only where the user set nothing): ``-ldpm_ksp_type preonly
--ldpm_pc_type lu -ldpm_pc_factor_mat_solver_type <mumps | umfpack | petsc>``, the first factor
-package present. Anything in PETSC_OPTIONS, on ``--petsc-options`` or in the case file's
-``[solver] petsc_options`` wins, e.g. ``-ldpm_ksp_type cg -ldpm_pc_type gamg`` (the rigid-body
-near null space is attached for GAMG). PETSc reuses the factorization while the matrix is
-unchanged. A solve that does not converge raises SolverError with PETSc's reason.
+-ldpm_pc_type lu`` with, on one rank and up to ``SMALL_SYSTEM`` unknowns, PETSc's own LU in
+the AMD ordering (``-ldpm_pc_factor_mat_solver_type petsc -ldpm_pc_factor_mat_ordering_type
+amd``: on the 1656-DOF paper specimen one factorization and two solves took 1.7 ms against
+MUMPS's 5.7 ms, docs/benchmarks.md), else the first factor package present of mumps |
+umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
+(a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
+and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
+the case file's ``[solver] petsc_options`` wins, e.g. ``-ldpm_ksp_type cg -ldpm_pc_type gamg``
+(the rigid-body near null space is attached for GAMG). PETSc reuses the factorization while
+the matrix is unchanged. A solve that does not converge raises SolverError with PETSc's
+reason.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ PREFIX = "ldpm_"
 
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
+SMALL_SYSTEM = 30000         # unknowns up to which PETSc's own LU is the serial default
 
 
 class SolverError(RuntimeError):
@@ -54,7 +61,15 @@ def factor_packages() -> list[str]:
     return [v for k, v in names.items() if PETSc.Sys.hasExternalPackage(k)]
 
 
-def default_factor_package(parallel: bool) -> str:
+def default_factor_package(parallel: bool, size: int = 0) -> str:
+    """The factor package of the default LU: PETSc's own for a small serial system (the
+    fastest there, docs/benchmarks.md), else the first pivoting package present."""
+    if not parallel and 0 < size <= SMALL_SYSTEM:
+        return "petsc"
+    return pivoting_package(parallel)
+
+
+def pivoting_package(parallel: bool) -> str:
     present = factor_packages()
     if "mumps" in present:
         return "mumps"
@@ -80,8 +95,16 @@ class LinearSolver:
         self.A = A
         comm = A.getComm()
         db = PETSc.Options()
+        parallel = comm.getSize() > 1
+        package = default_factor_package(parallel, A.getSize()[0])
         defaults = {"ksp_type": "preonly", "pc_type": "lu",
-                    "pc_factor_mat_solver_type": default_factor_package(comm.getSize() > 1)}
+                    "pc_factor_mat_solver_type": package}
+        # the default unpivoted LU, unless the user chose the solver: a failure switches to
+        # the pivoting package
+        chosen = any(k in (options or {}) or db.hasName(prefix + k)
+                     for k in ("ksp_type", "pc_type", "pc_factor_mat_solver_type"))
+        if package == "petsc" and not chosen:
+            defaults["pc_factor_mat_ordering_type"] = "amd"
         # priority: the user's database (command line, PETSC_OPTIONS) > case file > defaults
         pushed = []
         for key, value in {**defaults, **(options or {})}.items():
@@ -118,6 +141,10 @@ class LinearSolver:
         self._defaults = {prefix + k for k in defaults if k not in (options or {})}
         self.ksp.setErrorIfNotConverged(False)
         self._checked = False
+        fallback = pivoting_package(parallel)
+        self._fallback = (fallback if package == "petsc" and not chosen
+                          and fallback != "petsc" else None)
+        self.fallback_note: str | None = None
 
     @property
     def description(self) -> str:
@@ -132,6 +159,21 @@ class LinearSolver:
 
     def solve(self, b, x) -> int:
         """Solve A x = b; returns the iteration count, raises SolverError on failure."""
+        try:
+            return self._solve(b, x)
+        except OptionsError:
+            raise
+        except SolverError as exc:
+            if self._fallback is None:
+                raise
+            package, self._fallback = self._fallback, None
+            self.ksp.getPC().setFactorSolverType(package)
+            reason = str(exc).split(":")[1].strip() if ":" in str(exc) else str(exc)
+            self.fallback_note = (f"PETSc's LU (no pivoting) failed ({reason}); {package} "
+                                  "for the rest of the run")
+            return self._solve(b, x)
+
+    def _solve(self, b, x) -> int:
         from petsc4py import PETSc
 
         try:
