@@ -64,9 +64,10 @@ class ImplexSettings:
     max_growth: float = 50.0         # step <= this x the control's first step
     corrections: int = 3             # secant iterations on the full law (a factorization each)
     correct_above: float = 0.003     # ... where a step's out-of-balance is over this
+    correct_after_jump: bool = False  # ... also on a step that follows a marked one
     feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
     energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
-    min_stiffness: float = 0.0       # x E0: a least facet stiffness of a step's matrix (0: off)
+    min_stiffness: float = 3e-4      # x E0: a least facet stiffness of a step's matrix (0: off)
     diverged: float = 0.1            # out-of-balance at which a step takes a dynamic passage
     stuck_steps: int = 0             # > 0: or the n-th in a row over the tolerance (off)
     passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
@@ -125,9 +126,13 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
     s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
     if min_stiffness > 0:
         # a fragment held only by wide-open or sliding facets has ~no stiffness and moves
-        # far under a small residual (one such step did -16 % of a specimen's external
-        # work as jump work). A floor of 1e-3 E0 made that +0.5 %, but moved the small
-        # specimens' post-peak paths by up to 6 % (docs/solvers.md): off by default
+        # far under a small residual: steps a little longer than the shortest came out
+        # 20-2000 % out of balance, and plateaus took thousands of shortest steps
+        # (measured on 4 paper specimens to 20 % post-peak: 32 840 steps without a floor,
+        # one run at the 20 000-step cap; 6371 with 1e-4 E0, 5207 with 3e-4, 4233 with
+        # 1e-3). The matrix only: the law, and so every check, is untouched. 1e-3 E0 sent
+        # a 40 x 80 mm specimen onto its brittle branch at one target and not at the
+        # halved one (tests/test_schemes.py); 3e-4 E0 did not
         inner = ~model.platen_point[pts]
         S[inner, 0, 0] = np.maximum(S[inner, 0, 0], min_stiffness * p.E0)
         S[inner, 1, 1] = np.maximum(S[inner, 1, 1], min_stiffness * a * p.E0)
@@ -219,7 +224,12 @@ def implex_path(system: System, settings, height: float, width: float,
             factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
-        if err > ix.correct_above and np.isfinite(err):
+        # after a marked step, where the law's jumps leave errors that no iteration removes,
+        # corrections are skipped unless the step is over `diverged` (measured on a paper
+        # circles specimen: to 20 % post-peak 4030 factorizations against 7616, the same
+        # peak, the energy residual +0.98 % against +1.12 %)
+        if (err > ix.correct_above and np.isfinite(err)
+                and (trusted or ix.correct_after_jump or err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
@@ -340,8 +350,14 @@ def implex_path(system: System, settings, height: float, width: float,
             # ones leave as much: measured, 35 % of the steps of a paper specimen sat there;
             # halving after each marked step there held two paper specimens at the shortest
             # step for 10 000-17 000 steps), so the step grows out of it
+            # (past the peak an error within the target never shortens the next step:
+            # 0.9 sqrt(target / err) < 1 just below it held a paper circles specimen at the
+            # shortest step for 1288 of its 6677 steps; before it, that rule biased a small
+            # specimen's peak by +1.3 %)
             if err <= ix.target:
                 factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+                if passed_peak:
+                    factor = max(factor, 1.5 if tau < 4 * min_tau else 1.0)
             elif tau < 4 * min_tau:
                 factor = 1.5
             else:
