@@ -17,7 +17,6 @@ equation holds exactly (``out_of_balance`` = 0); how far from quasi-static the r
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -25,6 +24,7 @@ import numpy as np
 
 from .energy import Committed, Energy, account, elastic_energy
 from .static import System, respond
+from .stepping import restore, run_steps
 
 # the loop's state between two steps: what a checkpoint keeps, a resumed run restores
 DYNAMICS_LOOP = ("q", "v", "f_old", "t", "n", "peak", "passed_peak", "energy",
@@ -78,91 +78,112 @@ def explicit_path(system: System, settings, height: float, width: float,
     """Trace the load path by explicit dynamics; ``settings`` is a driver.PathSettings
     (``dynamics`` holds this scheme's). Returns a driver.PathResult. on_checkpoint and
     resume: as driver.follow_path's, at the recorded steps (the state: DYNAMICS_LOOP)."""
-    from .driver import PathResult, StepRecord, out_of_time
-
-    if system.assembler.size > 1:
-        raise ValueError("scheme = 'explicit_dynamics' runs on one rank")
-    if masses is None:
-        raise ValueError("explicit dynamics needs the cell masses")
-    ds: DynamicsSettings = settings.dynamics
-    t_start = time.perf_counter()
-    model, asm = system.model, system.assembler
-    f_hat = model.load_direction
-    driven = int(np.flatnonzero(f_hat)[0])          # the top platen's loaded DOF
-    dyn = asm.free[asm.free != driven]
-    report = lateral if lateral is not None else gauge
-    w_max = _omega_max(system, masses, dyn)
-    dt = ds.safety * 2.0 / w_max
-    period = axial_period(model.params, height, ds.density)
-    v0 = 1e-3 * height / (ds.periods_per_permil * period)
-    t_ramp = 2 * period
-    c_damp = 2 * ds.damping * (2 * np.pi / period)
-    q = np.zeros(model.n_dofs)
-    v = np.zeros(model.n_dofs)
-    minv = np.zeros(model.n_dofs)
-    minv[dyn] = 1.0 / masses[dyn]
-    f_old, _ = respond(system, q, "none")
-    energy = Energy(len(system.points))
-    damping_work = 0.0
-    records = []
-    t, n, peak, passed_peak = 0.0, 0, 0.0, False
-    floor = 0.1 * model.params.sigma_t * width
-    stop = f"maximum axial strain {settings.max_axial_strain} reached"
-    complete = True
-    max_steps = int(1e8)
+    scheme = ExplicitScheme(system, settings, height, width, gauge, lateral, masses)
     if resume is not None:
-        (q, v, f_old, t, n, peak, passed_peak, energy, damping_work, records,
-         system.state) = (resume[k] for k in DYNAMICS_LOOP)
-    while n < max_steps:
-        if n % 1000 == 0 and (why := out_of_time(settings, t_start)):
-            stop, complete = why, False
-            break
-        t_mid = t + 0.5 * dt
-        vel = v0 * (0.5 * (1 - np.cos(np.pi * min(t_mid, t_ramp) / t_ramp))
-                    if t_mid < t_ramp else 1.0)
-        a = minv * (-f_old) - c_damp * v * (minv > 0)
+        restore(scheme, resume)
+    return run_steps(scheme, settings, height, width, on_step, on_checkpoint)
+
+
+class ExplicitScheme:
+    """Central-difference steps behind the step interface of stepping.py: an attempt is one
+    explicit step, accepted (a curve row) every ``record_every`` steps and at a target."""
+
+    LOOP = DYNAMICS_LOOP
+
+    def __init__(self, system: System, settings, height: float, width: float,
+                 gauge: np.ndarray | None, lateral: np.ndarray | None,
+                 masses: np.ndarray | None):
+        if system.assembler.size > 1:
+            raise ValueError("scheme = 'explicit_dynamics' runs on one rank")
+        if masses is None:
+            raise ValueError("explicit dynamics needs the cell masses")
+        self.system, self.settings, self.height, self.width = system, settings, height, width
+        self.ds = ds = settings.dynamics
+        model, asm = system.model, system.assembler
+        self.f_hat = f_hat = model.load_direction
+        self.driven = int(np.flatnonzero(f_hat)[0])          # the top platen's loaded DOF
+        self.dyn = dyn = asm.free[asm.free != self.driven]
+        self.report = lateral if lateral is not None else gauge
+        self.masses = masses
+        self.dt = ds.safety * 2.0 / _omega_max(system, masses, dyn)
+        period = axial_period(model.params, height, ds.density)
+        self.v0 = 1e-3 * height / (ds.periods_per_permil * period)
+        self.t_ramp = 2 * period
+        self.c_damp = 2 * ds.damping * (2 * np.pi / period)
+        self.q = np.zeros(model.n_dofs)
+        self.v = np.zeros(model.n_dofs)
+        self.minv = np.zeros(model.n_dofs)
+        self.minv[dyn] = 1.0 / masses[dyn]
+        self.f_old, _ = respond(system, self.q, "none")
+        self.energy = Energy(len(system.points))
+        self.damping_work = 0.0
+        self.records = []
+        self.t, self.n, self.peak, self.passed_peak = 0.0, 0, 0.0, False
+        self.floor = 0.1 * model.params.sigma_t * width
+        self.max_steps = int(1e8)           # explicit steps (a safety stop)
+        from .driver import target_reached  # (driver imports this module)
+
+        self._target_reached = target_reached
+
+    @property
+    def step(self) -> int:
+        return self.n
+
+    def attempt(self):
+        """One explicit step, committed; returns its platen force where a curve row is due
+        (every ``record_every`` steps, and where a target is reached), else None."""
+        system, dt, f_hat, driven, dyn = self.system, self.dt, self.f_hat, self.driven, self.dyn
+        settings, masses, v = self.settings, self.masses, self.v
+        t_mid = self.t + 0.5 * dt
+        vel = self.v0 * (0.5 * (1 - np.cos(np.pi * min(t_mid, self.t_ramp) / self.t_ramp))
+                         if t_mid < self.t_ramp else 1.0)
+        a = self.minv * (-self.f_old) - self.c_damp * v * (self.minv > 0)
         v_new = v + dt * a
         v_new[driven] = vel * f_hat[driven]
-        damping_work += dt * c_damp * float(np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
-        q_new = q + dt * v_new
+        self.damping_work += dt * self.c_damp * float(
+            np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
+        q_new = self.q + dt * v_new
         f_new, res = respond(system, q_new, "none")
-        lam_old, lam_new = f_old[driven] * f_hat[driven], f_new[driven] * f_hat[driven]
-        account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam_old,
-                f_old, f_hat)
+        lam_old, lam_new = (self.f_old[driven] * f_hat[driven],
+                            f_new[driven] * f_hat[driven])
+        account(self.energy, system, Committed(q_new, lam_new, f_new, res.state), self.q,
+                lam_old, self.f_old, f_hat)
         system.state = res.state
-        q, v, f_old, t, n = q_new, v_new, f_new, t + dt, n + 1
-        peak = max(peak, lam_new)
+        self.q, self.v, self.f_old, self.t, self.n = q_new, v_new, f_new, self.t + dt, self.n + 1
+        self.peak = max(self.peak, lam_new)
         # (dynamic noise before the load builds up is no peak)
-        passed_peak = passed_peak or (peak > floor and lam_new < 0.98 * peak)
-        d = float(f_hat @ q)
-        done_post = passed_peak and settings.stop_post_peak > 0 and \
-            lam_new <= settings.stop_post_peak * peak
-        done_strain = abs(d) / height >= settings.max_axial_strain or (
-            report is not None and abs(float(report @ q)) / width >= settings.max_lateral_strain)
-        if n % ds.record_every == 0 or done_post or done_strain:
-            kinetic = 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
-            rec = StepRecord(len(records) + 1, lam_new, d,
-                             float(report @ q) if report is not None else 0.0,
-                             energy.external, energy.internal,
-                             elastic_energy(system, system.state).sum(),
-                             energy.tension.sum(), energy.compression.sum(), ds.record_every,
-                             "explicit_dynamics", dt, False, damping_work, 0.0, kinetic)
-            records.append(rec)
-            if on_step is not None:
-                on_step(rec, q, system.state)
-        if done_post:
-            stop = f"post-peak target reached ({settings.stop_post_peak:.0%} of the peak)"
-            break
-        if done_strain:
-            break
-        if on_checkpoint is not None and n % ds.record_every == 0:
-            scope = {**locals(), "state": system.state}
-            on_checkpoint({k: scope[k] for k in DYNAMICS_LOOP})
-    out = PathResult(records, stop, [], n, 0, time.perf_counter() - t_start, q,
-                     complete=complete)
-    out.evaluations = n
-    out.time_step = dt
-    return out
+        self.passed_peak = self.passed_peak or (self.peak > self.floor
+                                                and lam_new < 0.98 * self.peak)
+        d = float(f_hat @ self.q)
+        lateral = abs(float(self.report @ self.q)) / self.width if self.report is not None \
+            else 0.0
+        done = self._target_reached(settings, lam_new, self.peak, self.passed_peak, d,
+                                    self.height, lateral)
+        return lam_new if self.n % self.ds.record_every == 0 or done else None
+
+    def commit(self, lam: float):
+        from .driver import StepRecord
+
+        system, dyn, report = self.system, self.dyn, self.report
+        kinetic = 0.5 * float(np.sum(self.masses[dyn] * self.v[dyn] ** 2))
+        return StepRecord(len(self.records) + 1, lam, float(self.f_hat @ self.q),
+                          float(report @ self.q) if report is not None else 0.0,
+                          self.energy.external, self.energy.internal,
+                          elastic_energy(system, system.state).sum(),
+                          self.energy.tension.sum(), self.energy.compression.sum(),
+                          self.ds.record_every, "explicit_dynamics", self.dt, False,
+                          self.damping_work, 0.0, kinetic)
+
+    def next_length(self, rec) -> None:
+        return None                       # a fixed time step
+
+    def result(self, stop: str, complete: bool, wall: float):
+        from .driver import PathResult
+
+        out = PathResult(self.records, stop, [], self.n, 0, wall, self.q, complete=complete)
+        out.evaluations = self.n
+        out.time_step = self.dt
+        return out
 
 
 @dataclass

@@ -25,15 +25,12 @@ specimen, which grows monotonically through snap-backs).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
 
-from ..mechanics.facet_law import TensionConstants, tensile_boundary
-from ..mechanics.model import TANGENT_FLOOR, evaluate
 from .energy import (
     Committed,
     Energy,
@@ -43,8 +40,10 @@ from .energy import (
     snapshot_energy,
 )
 from .explicit_dynamics import relax
+from .implex_law import extrapolated, linear_law
 from .linear import SolverError
 from .static import System, respond, solve_free
+from .stepping import SchemeStop, restore, run_steps
 
 # the loop's state between two steps: what a checkpoint keeps, a resumed run restores
 IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
@@ -75,70 +74,6 @@ class ImplexSettings:
     extrapolate: bool = True         # the branch taken at the extrapolated strains
 
 
-def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
-    """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
-    slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
-    points): (s0 (p, 2), S (p, 2, 3)).
-
-    In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
-    friction). In tension, where e* lies on the tensile boundary, s~ is the secant
-    k* (e_N, alpha (e_T - slip)) with k* = sigma / eps at e*: IMPL-EX's extrapolated
-    damage, which keeps S positive through softening; inside it, the elastic stiffness."""
-    model, pts = system.model, system.points
-    p = model.params
-    a = p.alpha
-    eps = eps_star
-    res = evaluate(model, eps, system.state, pts, "consistent")
-    S = res.tangent.copy()
-    st = res.state
-    const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
-    eT = st.eps_T - st.eps_T_slip
-    s_eff = np.sqrt(st.sigma_N**2 + st.sigma_T**2 / a)
-    e_eff = np.sqrt(st.eps_N**2 + a * eT**2)
-    # the boundary as the law has it at e*: omega of the strain (18), eps_max of the
-    # maxima (28), and the k_t rule
-    omega = np.arctan2(np.maximum(st.eps_N, 0.0), np.sqrt(a) * np.abs(eT))
-    eps_max = np.sqrt(st.eps_N_max**2 + a * st.eps_T_max**2)
-    sbt = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)[0]
-    closed = e_eff <= p.k_t * (eps_max - sbt / p.E0)
-    ten = ~model.platen_point[pts] & (st.eps_N > 0)
-    live = ten & ~closed & (sbt > 0) & (e_eff > 1e-14)
-    soft = live & (s_eff >= (1 - 1e-6) * sbt)
-    # inside the boundary with a stress: the elastic stiffness of the effective-stress
-    # predictor (the consistent tangent of (19)-(20) turns indefinite as omega changes);
-    # at zero stress (an open gap) the secant to the boundary, the stiffness it reloads to
-    inside = live & ~soft & (s_eff > 0)
-    gap = live & ~soft & ~inside
-    floor = TANGENT_FLOOR * p.E0
-    kk = np.zeros(len(pts))                 # closed by k_t, or no boundary: the floor only
-    kk[soft] = s_eff[soft] / e_eff[soft]
-    kk[inside] = p.E0
-    kk[gap] = np.minimum(p.E0, sbt[gap] / e_eff[gap])
-    S[ten] = 0.0
-    S[ten, 0, 0] = kk[ten] + floor
-    S[ten, 1, 1] = a * (kk[ten] + floor)
-    k = kk[soft]
-    # the linear law from the committed state: s~(e_n) = s_n, except on the softening
-    # boundary, where it is the secant k (e_N, alpha (e_T - slip)) through the origin
-    old = system.state
-    s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
-    s0[soft, 0] = k * old.eps_N[soft]
-    s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
-    if min_stiffness > 0:
-        # a fragment held only by wide-open or sliding facets has ~no stiffness and moves
-        # far under a small residual: steps a little longer than the shortest came out
-        # 20-2000 % out of balance, and plateaus took thousands of shortest steps
-        # (measured on 4 paper specimens to 20 % post-peak: 32 840 steps without a floor,
-        # one run at the 20 000-step cap; 6371 with 1e-4 E0, 5207 with 3e-4, 4233 with
-        # 1e-3). The matrix only: the law, and so every check, is untouched. 1e-3 E0 sent
-        # a 40 x 80 mm specimen onto its brittle branch at one target and not at the
-        # halved one (tests/test_schemes.py); 3e-4 E0 did not
-        inner = ~model.platen_point[pts]
-        S[inner, 0, 0] = np.maximum(S[inner, 0, 0], min_stiffness * p.E0)
-        S[inner, 1, 1] = np.maximum(S[inner, 1, 1], min_stiffness * a * p.E0)
-    return s0, S
-
-
 def implex_path(system: System, settings, height: float, width: float,
                 gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
                 on_step: Callable | None = None, on_checkpoint: Callable | None = None,
@@ -148,80 +83,112 @@ def implex_path(system: System, settings, height: float, width: float,
     resume: as driver.follow_path's (the loop's state is IMPLEX_LOOP). masses: the cells'
     lumped masses, for dynamic passages where a step finds no equilibrium (else such a run
     stops as diverged)."""
-    from .driver import PathResult, StepRecord, _first_event, out_of_time, target_reached
-
-    ix: ImplexSettings = settings.implex
-    t_start = time.perf_counter()
-    model, asm = system.model, system.assembler
-    p, f_hat, free = model.params, model.load_direction, asm.free
-    fh = f_hat[free]
-    report = lateral if lateral is not None else gauge
-    npts = len(system.points)
-    q, lam = np.zeros(model.n_dofs), 0.0
-    f_n = np.zeros(model.n_dofs)
-    respond(system, q)
-    dq_unit = solve_free(system, fh)
-    dq_unit /= float(fh @ dq_unit)
-    control = settings.control
-    if control not in ("displacement", "indirect"):
-        raise ValueError(f"scheme = 'implex' needs control = 'displacement' or 'indirect', "
-                         f"not {control!r}")
-    if control == "indirect":
-        if gauge is None:
-            raise ValueError("indirect control needs a gauge")
-        if float(gauge[free] @ dq_unit) < 0:
-            gauge = -gauge
-    c_ctrl = fh if control == "displacement" else gauge[free]
-    tau0 = settings.initial_strain_step * height
-    first = tau0 * abs(float(c_ctrl @ dq_unit))      # the control's first step (its unit)
-    event = _first_event(system, dq_unit, free, model.n_dofs)
-    tau = min(event, settings.max_axial_strain * height) if np.isfinite(event) else tau0
-    c = fh
-    floor = 1e-3 * p.sigma_t * width
-    energy = Energy(npts)
-    records, failures = [], []
-    eps_n = model.kin.strains(q, system.points)
-    de_last = de_prev = np.zeros((3, npts))
-    tau_last = 0.0                  # the last step's increment of the current control
-    peak, passed_peak = 0.0, False
-    factorizations = corrections = 0
-    trusted = True
-    jump_work = damping_work = 0.0
-    evaluations = over_run = 0
-    step = 0
-    stop = f"maximum number of steps ({settings.max_steps}) reached"
-    complete = True
+    scheme = ImplexScheme(system, settings, height, width, gauge, lateral, masses)
     if resume is not None:
-        (q, lam, f_n, energy, records, failures, eps_n, de_last, de_prev, tau_last, tau, c,
-         peak, passed_peak, factorizations, corrections, trusted, jump_work, step, gauge,
-         damping_work, evaluations, over_run, system.state) = (resume[k] for k in IMPLEX_LOOP)
-    while step < settings.max_steps:
-        if why := out_of_time(settings, t_start):
-            stop, complete = why, False
-            break
-        scale = max(peak, floor)
-        min_tau = ix.min_step * (first if step > 0 else tau)
+        restore(scheme, resume)
+    return run_steps(scheme, settings, height, width, on_step, on_checkpoint)
+
+
+@dataclass
+class _Step:
+    """An accepted IMPL-EX step before it is booked: the new displacements, load, internal
+    force, the full law's response there, its error, its increment of the free DOFs and the
+    dynamic passage it took (or None)."""
+
+    q: np.ndarray
+    lam: float
+    f_int: np.ndarray
+    res: object
+    err: float
+    Dq: np.ndarray
+    passage: object = None
+
+
+class ImplexScheme:
+    """IMPL-EX steps behind the step interface of stepping.py."""
+
+    LOOP = IMPLEX_LOOP
+
+    def __init__(self, system: System, settings, height: float, width: float,
+                 gauge: np.ndarray | None, lateral: np.ndarray | None,
+                 masses: np.ndarray | None):
+        self.system, self.settings, self.height, self.masses = system, settings, height, masses
+        self.ix: ImplexSettings = settings.implex
+        model, asm = system.model, system.assembler
+        self.fh = fh = model.load_direction[asm.free]
+        self.report = lateral if lateral is not None else gauge
+        self.max_steps = settings.max_steps
+        npts = len(system.points)
+        self.q, self.lam = np.zeros(model.n_dofs), 0.0
+        self.f_n = np.zeros(model.n_dofs)
+        respond(system, self.q)
+        dq_unit = solve_free(system, fh)
+        dq_unit /= float(fh @ dq_unit)
+        self.control = control = settings.control
+        if control not in ("displacement", "indirect"):
+            raise ValueError(f"scheme = 'implex' needs control = 'displacement' or "
+                             f"'indirect', not {control!r}")
+        if control == "indirect":
+            if gauge is None:
+                raise ValueError("indirect control needs a gauge")
+            if float(gauge[asm.free] @ dq_unit) < 0:
+                gauge = -gauge
+        self.gauge = gauge
+        self.c_ctrl = fh if control == "displacement" else gauge[asm.free]
+        tau0 = settings.initial_strain_step * height
+        # the control's first step (its unit)
+        self.first = tau0 * abs(float(self.c_ctrl @ dq_unit))
+        from .driver import _first_event
+
+        event = _first_event(system, dq_unit, asm.free, model.n_dofs)
+        self.tau = (min(event, settings.max_axial_strain * height) if np.isfinite(event)
+                    else tau0)
+        self.c = fh
+        self.floor = 1e-3 * model.params.sigma_t * width
+        self.energy = Energy(npts)
+        self.records, self.failures = [], []
+        self.eps_n = model.kin.strains(self.q, system.points)
+        self.de_last = self.de_prev = np.zeros((3, npts))
+        self.tau_last = 0.0           # the last step's increment of the current control
+        self.peak, self.passed_peak = 0.0, False
+        self.factorizations = self.corrections = 0
+        self.trusted = True
+        self.jump_work = self.damping_work = 0.0
+        self.evaluations = self.over_run = 0
+        self.step = 0
+
+    # ---- predict and solve; accept, shorten or take a passage
+    def attempt(self) -> _Step:
+        system, ix, fh = self.system, self.ix, self.fh
+        model, asm = system.model, system.assembler
+        p, free = model.params, asm.free
+        q, lam, tau, c, floor = self.q, self.lam, self.tau, self.c, self.floor
+        self.scale = scale = max(self.peak, floor)
+        min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
         last_err = np.inf
         while True:
             # after a marked step the last increment is no guide: no extrapolation
-            r = tau / tau_last if tau_last > 0 and ix.extrapolate and trusted else 0.0
-            carry = (1 - ix.feedback) * (f_n[free] - lam * fh) if ix.feedback < 1 else None
+            r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
+                 else 0.0)
+            carry = ((1 - ix.feedback) * (self.f_n[free] - lam * fh) if ix.feedback < 1
+                     else None)
             q_new, lam_new, f_new, res, err, Dq = _linear_step(
-                system, q, lam, _extrapolated(eps_n, de_last, de_prev, r), tau, c, scale,
-                floor, carry, ix.min_stiffness)
-            factorizations += 1
+                system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
+                c, scale, floor, carry, ix.min_stiffness)
+            self.factorizations += 1
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
                 break      # in tolerance, at the shortest step, or shortening did not help
             last_err = err
             # the out-of-balance grows about as tau^2 (first-order scheme, a smooth path)
             tau = max(min_tau, tau * max(0.2, 0.9 * np.sqrt(ix.target / err)))
+        self.tau = tau
         if (err > ix.tolerance or not np.isfinite(err)) and r > 0:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
-            alt = _linear_step(system, q, lam, eps_n, tau, c, scale, floor, carry,
+            alt = _linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
                                ix.min_stiffness)
-            factorizations += 1
+            self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
         # after a marked step, where the law's jumps leave errors that no iteration removes,
@@ -229,13 +196,13 @@ def implex_path(system: System, settings, height: float, width: float,
         # circles specimen: to 20 % post-peak 4030 factorizations against 7616, the same
         # peak, the energy residual +0.98 % against +1.12 %)
         if (err > ix.correct_above and np.isfinite(err)
-                and (trusted or ix.correct_after_jump or err > ix.diverged)):
+                and (self.trusted or ix.correct_after_jump or err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
                                                           err, c, ix, scale, floor)
-            factorizations += n
-            corrections += n
+            self.factorizations += n
+            self.corrections += n
         passage = None
         # a step over `diverged` has no equilibrium near it; so, optionally, has the
         # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
@@ -243,9 +210,9 @@ def implex_path(system: System, settings, height: float, width: float,
         # of 2729 and 84 s instead of 234 s, where 760 steps sat at 1.8 %, but it put a
         # 30 x 60 mm specimen onto a branch that regained 0.99 x its peak out to 2 % strain,
         # from either start of the passage)
-        stuck = (ix.stuck_steps > 0 and passed_peak and err > ix.tolerance
-                 and over_run + 1 >= ix.stuck_steps)
-        if (np.isfinite(err) and (err > ix.diverged or stuck) and masses is not None
+        stuck = (ix.stuck_steps > 0 and self.passed_peak and err > ix.tolerance
+                 and self.over_run + 1 >= ix.stuck_steps)
+        if (np.isfinite(err) and (err > ix.diverged or stuck) and self.masses is not None
                 and asm.size == 1):
             # (a fragment released: marking it and going on once ran a paper specimen's
             # load to 3.4 x its peak). The cells start from the committed state moved a
@@ -262,43 +229,56 @@ def implex_path(system: System, settings, height: float, width: float,
             q_new = q + alpha * dq
             f_new, res = respond(system, q_new, "none")
             lam_new = float(f_new[free] @ fh) / float(fh @ fh)
+            energy = self.energy
             before = energy.external - energy.internal
             account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q,
-                         lam, f_hat)
-            jump_work += energy.external - energy.internal - before
+                         lam, model.load_direction)
+            self.jump_work += energy.external - energy.internal - before
             system.state = res.state
-            passage = relax(system, q_new, f_new, masses, energy, scale, ix.target, height,
-                            density=settings.dynamics.density)
+            passage = relax(system, q_new, f_new, self.masses, energy, scale, ix.target,
+                            self.height, density=self.settings.dynamics.density)
             if passage.error <= ix.diverged:   # marked; the next steps correct the rest
-                damping_work += passage.damping_work
+                self.damping_work += passage.damping_work
                 q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
                 res = SimpleNamespace(state=passage.state)
                 err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
                     scale, abs(lam_new), floor)
-                evaluations += passage.steps
+                self.evaluations += passage.steps
         if not np.isfinite(err) or err > ix.diverged:
             # no balance to mark any more, and no passage to it: stop, keep what is sound
-            stop = (f"step {step + 1}: the step's solution is not finite" if not
-                    np.isfinite(err) else f"step {step + 1}: out of balance {err:.0%} of the "
-                    "peak force after corrections"
-                    + (" and a dynamic passage" if passage is not None else "")
-                    + ": the path diverged (incomplete)")
-            complete = False
-            break
+            raise SchemeStop(
+                f"step {self.step + 1}: the step's solution is not finite" if not
+                np.isfinite(err) else f"step {self.step + 1}: out of balance {err:.0%} of "
+                "the peak force after corrections"
+                + (" and a dynamic passage" if passage is not None else "")
+                + ": the path diverged (incomplete)")
+        return _Step(q_new, lam_new, f_new, res, err, Dq, passage)
+
+    # ---- book the step: energies, the marks, the history
+    def commit(self, s: _Step):
+        from .driver import StepRecord
+
+        system, ix = self.system, self.ix
+        model, asm = system.model, system.assembler
+        f_hat = model.load_direction
+        q, lam, energy = self.q, self.lam, self.energy
+        passage, err = s.passage, s.err
         jump = err > ix.tolerance or passage is not None
-        step += 1
+        self.step += 1
+        step = self.step
         if passage is not None:
-            failures.append((step, f"implex: no equilibrium near the step; a dynamic passage "
-                                   f"of {passage.steps} explicit steps at a fixed platen "
-                                   f"(damping work {passage.damping_work:.3g} N mm/mm)"))
+            self.failures.append((step, f"implex: no equilibrium near the step; a dynamic "
+                                        f"passage of {passage.steps} explicit steps at a "
+                                        f"fixed platen (damping work "
+                                        f"{passage.damping_work:.3g} N mm/mm)"))
         elif jump:
-            failures.append((step, f"implex: out of balance {err:.1%} of the peak force "
-                                   "after shorter steps and corrections (a jump)"))
+            self.failures.append((step, f"implex: out of balance {err:.1%} of the peak force "
+                                        "after shorter steps and corrections (a jump)"))
+        committed = Committed(s.q, s.lam, s.f_int, s.res.state)
         before = energy.external - energy.internal
         saved = snapshot_energy(energy)
         if passage is None:
-            account(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam, f_n,
-                    f_hat)
+            account(energy, system, committed, q, lam, self.f_n, f_hat)
         # the work the out-of-balance force did in the step: a step in balance whose cells
         # moved far (a fragment released) is a jump too (measured: one such step held 6 %
         # of a specimen's external work)
@@ -307,43 +287,47 @@ def implex_path(system: System, settings, height: float, width: float,
         if (passage is None and not jump
                 and abs(residual_work) > ix.energy_tolerance * abs(energy.external)):
             jump = True
-            failures.append((step, f"implex: the out-of-balance did {residual_work:.3g} "
-                                   "N mm/mm of work in one step (a jump)"))
+            self.failures.append((step, f"implex: the out-of-balance did "
+                                        f"{residual_work:.3g} N mm/mm of work in one step "
+                                        "(a jump)"))
         if jump and passage is None:
             # the facets' work across a jump along the law, not the trapezoid; what is left
             # over is what the jump released (explicit dynamics: kinetic energy, damping)
-            energy = snapshot_energy(saved)        # the sums before this step
-            account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q, lam,
-                         f_hat)
-            jump_work += energy.external - energy.internal - before
-        trusted = not jump
-        over_run = over_run + 1 if err > ix.tolerance and passage is None else 0
-        eps_new = model.kin.strains(q_new, system.points)
-        de_prev, de_last = de_last, np.array(eps_new) - np.array(eps_n)
-        eps_n = eps_new
-        q, lam, f_n = q_new, lam_new, f_new
-        system.state = res.state
+            energy = self.energy = snapshot_energy(saved)        # the sums before this step
+            account_path(energy, system, committed, q, lam, f_hat)
+            self.jump_work += energy.external - energy.internal - before
+        self.trusted = not jump
+        self.over_run = self.over_run + 1 if err > ix.tolerance and passage is None else 0
+        eps_new = model.kin.strains(s.q, system.points)
+        self.de_prev, self.de_last = self.de_last, np.array(eps_new) - np.array(self.eps_n)
+        self.eps_n = eps_new
+        self.q, self.lam, self.f_n = s.q, s.lam, s.f_int
+        system.state = s.res.state
+        self.Dq = s.Dq
         stored = asm.sum_over_ranks(elastic_energy(system, system.state).sum())
-        rec = StepRecord(step, lam, float(f_hat @ q),
-                         float(report @ q) if report is not None else 0.0,
+        report = self.report
+        rec = StepRecord(step, s.lam, float(f_hat @ s.q),
+                         float(report @ s.q) if report is not None else 0.0,
                          energy.external, energy.internal, stored,
                          asm.sum_over_ranks(energy.tension.sum()),
                          asm.sum_over_ranks(energy.compression.sum()),
-                         1, control if step > 1 else "displacement", tau, jump,
-                         damping_work)
+                         1, self.control if step > 1 else "displacement", self.tau, jump,
+                         self.damping_work)
         rec.out_of_balance = err
-        rec.jump_work = jump_work
-        records.append(rec)
-        if on_step is not None:
-            on_step(rec, q, system.state)
-        peak = max(peak, lam)
-        passed_peak = passed_peak or lam < 0.98 * peak
-        tau_last = float(c @ Dq)
-        # next step: the control, and its length from this step's error
-        if step == 1:
-            c = c_ctrl
-            tau_last = float(c @ Dq)
-            tau = first
+        rec.jump_work = self.jump_work
+        self.err = err
+        return rec
+
+    # ---- the next step: the control, and its length from this step's error
+    def next_length(self, rec) -> None:
+        ix, err, tau, min_tau = self.ix, self.err, self.tau, self.min_tau
+        self.peak = max(self.peak, self.lam)
+        self.passed_peak = self.passed_peak or self.lam < 0.98 * self.peak
+        self.tau_last = float(self.c @ self.Dq)
+        if self.step == 1:
+            self.c = self.c_ctrl
+            self.tau_last = float(self.c @ self.Dq)
+            self.tau = self.first
         else:
             # grow below the target, hold between it and the tolerance, else halve; near
             # the shortest step an error over the target is not the step's (shorter
@@ -356,7 +340,7 @@ def implex_path(system: System, settings, height: float, width: float,
             # specimen's peak by +1.3 %)
             if err <= ix.target:
                 factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
-                if passed_peak:
+                if self.passed_peak:
                     factor = max(factor, 1.5 if tau < 4 * min_tau else 1.0)
             elif tau < 4 * min_tau:
                 factor = 1.5
@@ -365,34 +349,21 @@ def implex_path(system: System, settings, height: float, width: float,
                 # small specimen's peak by +1.8 %); after it, where the law's jumps leave
                 # errors no step removes, it holds (halving: 4766 steps against 1609 to 20 %
                 # post-peak on a paper circles specimen)
-                factor = 1.0 if err <= ix.tolerance or passed_peak else 0.5
-            tau = min(max(tau * factor, min_tau), ix.max_growth * first)
-        tau_last = max(tau_last, 0.0)  # nothing to extrapolate from a step that went back
-        reached = target_reached(settings, lam, peak, passed_peak, rec.displacement, height,
-                                 rec.gauge / width)
-        if reached:
-            stop = reached
-            break
-        if on_checkpoint is not None:
-            scope = {**locals(), "state": system.state}
-            on_checkpoint({k: scope[k] for k in IMPLEX_LOOP})
-    out = PathResult(records, stop, failures, step, factorizations,
-                     time.perf_counter() - t_start, q)
-    # the step cap is a safety stop, not a target: a run that hit it is incomplete
-    out.complete = complete and not stop.startswith("maximum number of steps")
-    out.iterations = step + corrections
-    out.evaluations = evaluations
-    return out
+                factor = 1.0 if err <= ix.tolerance or self.passed_peak else 0.5
+            self.tau = min(max(tau * factor, min_tau), ix.max_growth * self.first)
+        # nothing to extrapolate from a step that went back
+        self.tau_last = max(self.tau_last, 0.0)
+        return None
 
+    def result(self, stop: str, complete: bool, wall: float):
+        from .driver import PathResult
 
-def _extrapolated(eps_n, de_last, de_prev, r: float):
-    """e* = e_n + r De_n at the points whose last two increments (e_N, e_T) point the same
-    way; e_n where they alternate (a point zig-zagging between two steps is no guide to the
-    next one: extrapolating it feeds the oscillation)."""
-    if r == 0.0:
-        return eps_n
-    steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
-    return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
+        out = PathResult(self.records, stop, self.failures, self.step, self.factorizations,
+                         wall, self.q)
+        out.complete = complete
+        out.iterations = self.step + self.corrections
+        out.evaluations = self.evaluations
+        return out
 
 
 def _linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,

@@ -1,0 +1,85 @@
+"""The IMPL-EX step's linear law (docs/solvers.md, "Step schemes"): each point's stress
+linear in its strains within a step, its branch and slope taken at the extrapolated
+strains."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mechanics.facet_law import TensionConstants, tensile_boundary
+from ..mechanics.model import TANGENT_FLOOR, evaluate
+from .static import System
+
+
+def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
+    """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
+    slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
+    points): (s0 (p, 2), S (p, 2, 3)).
+
+    In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
+    friction). In tension, where e* lies on the tensile boundary, s~ is the secant
+    k* (e_N, alpha (e_T - slip)) with k* = sigma / eps at e*: IMPL-EX's extrapolated
+    damage, which keeps S positive through softening; inside it, the elastic stiffness."""
+    model, pts = system.model, system.points
+    p = model.params
+    a = p.alpha
+    eps = eps_star
+    res = evaluate(model, eps, system.state, pts, "consistent")
+    S = res.tangent.copy()
+    st = res.state
+    const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
+    eT = st.eps_T - st.eps_T_slip
+    s_eff = np.sqrt(st.sigma_N**2 + st.sigma_T**2 / a)
+    e_eff = np.sqrt(st.eps_N**2 + a * eT**2)
+    # the boundary as the law has it at e*: omega of the strain (18), eps_max of the
+    # maxima (28), and the k_t rule
+    omega = np.arctan2(np.maximum(st.eps_N, 0.0), np.sqrt(a) * np.abs(eT))
+    eps_max = np.sqrt(st.eps_N_max**2 + a * st.eps_T_max**2)
+    sbt = tensile_boundary(p, const.sigma_t, const.H_t, omega, eps_max)[0]
+    closed = e_eff <= p.k_t * (eps_max - sbt / p.E0)
+    ten = ~model.platen_point[pts] & (st.eps_N > 0)
+    live = ten & ~closed & (sbt > 0) & (e_eff > 1e-14)
+    soft = live & (s_eff >= (1 - 1e-6) * sbt)
+    # inside the boundary with a stress: the elastic stiffness of the effective-stress
+    # predictor (the consistent tangent of (19)-(20) turns indefinite as omega changes);
+    # at zero stress (an open gap) the secant to the boundary, the stiffness it reloads to
+    inside = live & ~soft & (s_eff > 0)
+    gap = live & ~soft & ~inside
+    floor = TANGENT_FLOOR * p.E0
+    kk = np.zeros(len(pts))                 # closed by k_t, or no boundary: the floor only
+    kk[soft] = s_eff[soft] / e_eff[soft]
+    kk[inside] = p.E0
+    kk[gap] = np.minimum(p.E0, sbt[gap] / e_eff[gap])
+    S[ten] = 0.0
+    S[ten, 0, 0] = kk[ten] + floor
+    S[ten, 1, 1] = a * (kk[ten] + floor)
+    k = kk[soft]
+    # the linear law from the committed state: s~(e_n) = s_n, except on the softening
+    # boundary, where it is the secant k (e_N, alpha (e_T - slip)) through the origin
+    old = system.state
+    s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
+    s0[soft, 0] = k * old.eps_N[soft]
+    s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
+    if min_stiffness > 0:
+        # a fragment held only by wide-open or sliding facets has ~no stiffness and moves
+        # far under a small residual: steps a little longer than the shortest came out
+        # 20-2000 % out of balance, and plateaus took thousands of shortest steps
+        # (measured on 4 paper specimens to 20 % post-peak: 32 840 steps without a floor,
+        # one run at the 20 000-step cap; 6371 with 1e-4 E0, 5207 with 3e-4, 4233 with
+        # 1e-3). The matrix only: the law, and so every check, is untouched. 1e-3 E0 sent
+        # a 40 x 80 mm specimen onto its brittle branch at one target and not at the
+        # halved one (tests/test_schemes.py); 3e-4 E0 did not
+        inner = ~model.platen_point[pts]
+        S[inner, 0, 0] = np.maximum(S[inner, 0, 0], min_stiffness * p.E0)
+        S[inner, 1, 1] = np.maximum(S[inner, 1, 1], min_stiffness * a * p.E0)
+    return s0, S
+
+
+def extrapolated(eps_n, de_last, de_prev, r: float):
+    """e* = e_n + r De_n at the points whose last two increments (e_N, e_T) point the same
+    way; e_n where they alternate (a point zig-zagging between two steps is no guide to the
+    next one: extrapolating it feeds the oscillation)."""
+    if r == 0.0:
+        return eps_n
+    steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
+    return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
