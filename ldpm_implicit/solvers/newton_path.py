@@ -1,0 +1,396 @@
+"""Newton steps along the load path behind the step interface of stepping.py (the controls,
+step length, cuts and relaxation: the driver's docstring, docs/solvers.md).
+
+An attempt solves one step by Newton-Raphson (newton.py) under the step's control and judges
+it: not converged, too many new cracks, or (explicit softening) the held history's residual
+over its tolerance while halving helps: the step is halved (``max_cuts`` in a row at most),
+or, where the control gives up, the platen is held and the structure relaxes (damped steps,
+a reported jump); a relaxation step that fails gets more damping, then one linearly
+implicit step across. A converged step is committed with its energies; the next step's
+length grows after an easy step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..mechanics.facet_law import TensionConstants, tensile_damage
+from .controls import (
+    ArcLength,
+    ExactDissipation,
+    StepFailure,
+    displacement_control,
+    dissipation_control,
+    indirect_control,
+)
+from .energy import Energy, account, elastic_energy
+from .newton import linearly_implicit_step, newton_step
+from .static import System, respond, solve_free
+from .stepping import SchemeStop
+
+CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
+# the Newton loop's state between two steps: what a checkpoint keeps, a resumed run restores
+NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "records",
+               "failures", "tau", "first", "control", "psi", "prev_increment", "peak",
+               "passed_peak", "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
+               "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
+               "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
+               "out_of_balance_step", "gauge", "state", "held")
+
+
+@dataclass
+class _Accepted:
+    """A converged step before it is booked: its result, control, the held history's
+    residual, the damage it leaves and whether shorter steps failed to lower that residual."""
+
+    result: object
+    ctrl: str
+    explicit_error: float
+    damage: np.ndarray
+    unhelpful: bool
+
+
+class NewtonScheme:
+    """Newton steps with a path-following control behind the step interface."""
+
+    LOOP = NEWTON_LOOP
+
+    def __init__(self, system: System, settings, height: float, width: float,
+                 gauge: np.ndarray | None, lateral: np.ndarray | None):
+        if settings.control not in CONTROLS:
+            raise ValueError(f"control = {settings.control!r}: must be one of {CONTROLS}")
+        if settings.control == "indirect" and gauge is None:
+            raise ValueError("indirect control needs a gauge")
+        from .driver import _first_event
+
+        self.system, self.settings = system, settings
+        self.max_steps = settings.max_steps
+        model, asm = system.model, system.assembler
+        p, f_hat, free = model.params, model.load_direction, asm.free
+        self.report = lateral if lateral is not None else gauge
+        self.q, self.lam = np.zeros(model.n_dofs), 0.0
+        self.f_old, res0 = respond(system, self.q)      # elastic tangent for the predictor
+        self.predictor_D = res0.tangent
+        self.force_floor = 1e-3 * p.sigma_t * width
+        self.const = TensionConstants(model.const.sigma_t[system.points],
+                                      model.const.H_t[system.points])
+        self.damage_old = np.zeros(len(system.points))
+        self.crack_limit = max(2.0, settings.max_new_cracks * model.kin.n_points)
+        self.energy = Energy(len(system.points))
+        self.records: list = []
+        self.failures: list[tuple[int, str]] = []
+        # first event, and each control's first step length from the unit elastic solution
+        self.dq_unit = dq_unit = solve_free(system, f_hat[free])
+        dq_unit /= float(f_hat[free] @ dq_unit)              # unit platen displacement
+        if gauge is not None and float(gauge[free] @ dq_unit) < 0:
+            gauge = -gauge      # the gauge is followed in the direction it first grows
+        self.gauge = gauge
+        self.tau0 = tau0 = settings.initial_strain_step * height
+        self.first = {"displacement": tau0,
+                      "indirect": abs(float(gauge[free] @ dq_unit)) * tau0
+                      if gauge is not None else 0.0,
+                      "arc_length": float(np.linalg.norm(dq_unit)) * tau0, "dissipation": 0.0,
+                      "dissipation_secant": 0.0}
+        self.tau = dict(self.first)
+        event = _first_event(system, dq_unit, free, model.n_dofs)
+        self.tau["displacement"] = (min(event, settings.max_axial_strain * height)
+                                    if np.isfinite(event) else tau0)
+        self.control = "displacement"
+        self.psi = 0.0
+        self.prev_increment = None
+        self.peak, self.passed_peak = 0.0, False
+        self.iterations = self.factorizations = 0
+        self.cuts = self.accuracy_cuts = self.step = 0
+        self.tau_accuracy = self.last_explicit_error = 0.0
+        self.max_secant = 0.0
+        self.loose_steps = 0
+        self.unloading_steps = 0
+        self.explicit = settings.newton.softening == "explicit"
+        # the dissipation controls prescribe the history's growth themselves: not extrapolated
+        self.extrapolate = (settings.extrapolate
+                            and not settings.control.startswith("dissipation"))
+        self.strict = replace(settings.newton, tol_force_loose=settings.newton.tol_force)
+        self.fallback = replace(settings.newton, newton="secant",
+                                max_iterations=4 * settings.newton.max_iterations)
+        self.viscosity, self.relaxed_steps = 0.0, 0     # viscosity > 0: relaxing
+        self.growth = None      # the last step's growth of the maxima, its length and control
+        self.loose_run = 0      # converged steps in a row accepted on the loose tolerance
+        self.out_of_balance_step = False          # relaxing: one step accepted unconverged
+
+    @property
+    def held(self):
+        return self.system.held
+
+    @held.setter
+    def held(self, value) -> None:
+        self.system.held = value
+
+    def resumed(self) -> None:
+        """After a restore: the matrix the next step starts from."""
+        self.system.assembler.tangent(self.predictor_D)
+
+    # ---- predict, solve, and accept or reject
+    def attempt(self) -> _Accepted | None:
+        system, settings, tau = self.system, self.settings, self.tau
+        model, asm = system.model, system.assembler
+        f_hat, free, q, lam = model.load_direction, asm.free, self.q, self.lam
+        ctrl = self.control
+        if self.viscosity > 0:
+            ctrl, constraint = "relaxation", displacement_control(f_hat[free], 0.0)
+        else:
+            try:
+                constraint = _constraint(ctrl, tau[ctrl], f_hat, self.gauge, q, lam, self.psi,
+                                         self.prev_increment, free, settings.blind_ratio,
+                                         system, self.predictor_D)
+            except StepFailure:
+                ctrl = "displacement"      # dissipation still blind: a displacement step
+                constraint = _constraint(ctrl, tau[ctrl], f_hat, self.gauge, q, lam, self.psi,
+                                         self.prev_increment, free, settings.blind_ratio,
+                                         system)
+        crossing, self.out_of_balance_step = self.out_of_balance_step, False
+        if self.explicit:
+            growth = self.growth
+            ratio = (tau[ctrl] / growth[2] if self.extrapolate and growth is not None
+                     and ctrl == growth[3] and self.viscosity == 0 else 0.0)
+            system.held = _held_history(system.state, growth, ratio)
+        scale = max(self.force_floor, self.peak)
+        if crossing:
+            result = linearly_implicit_step(system, q, lam, f_hat, constraint, self.explicit,
+                                            self.viscosity)
+        else:
+            result = newton_step(system, q, lam, f_hat, constraint,
+                                 self.strict if self.viscosity > 0 else settings.newton,
+                                 scale, self.viscosity)
+        if (not result.converged and settings.newton.newton == "full" and settings.fallback
+                and self.viscosity == 0):
+            # the same step again with secant iterations: slower, but they do not cycle
+            self.iterations += result.iterations
+            asm.tangent(self.predictor_D)
+            result = newton_step(system, q, lam, f_hat, constraint, self.fallback,
+                                 force_scale=scale)
+        self.iterations += result.iterations
+        self.factorizations += 0 if settings.newton.newton == "modified" else result.iterations
+        explicit_error = 0.0
+        if result.converged and (self.explicit or self.viscosity > 0):
+            # the step was solved with the tensile history held (or with damping): commit
+            # the full law at the converged displacements (held: its stresses are at most
+            # the held ones)
+            f_full, full = respond(system, result.q, "none")
+            explicit_error = float(np.max(np.abs(f_full - result.f_int)[free])) / scale
+            result.state, result.f_int = full.state, f_full
+        damage = (tensile_damage(model.params, self.const, result.state) if result.converged
+                  else None)
+        new_cracks = (asm.sum_over_ranks(np.sum((damage > 0) & (self.damage_old == 0)))
+                      if result.converged else 0.0)
+        # accuracy cuts: for the new cracks at most 3; for the residual the held history
+        # leaves, while halving the step reduces it (by 20 % at least), at most 8
+        relaxing = self.viscosity > 0
+        too_many = new_cracks > self.crack_limit and self.accuracy_cuts < 3 and not relaxing
+        helps = self.accuracy_cuts == 0 or explicit_error < 0.8 * self.last_explicit_error
+        too_coarse = (explicit_error > settings.explicit_tolerance and helps
+                      and self.accuracy_cuts < 8 and not relaxing)
+        unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
+        self.last_explicit_error = explicit_error
+        if result.converged and not too_many and not too_coarse:
+            return _Accepted(result, ctrl, explicit_error, damage, unhelpful)
+        reason = result.reason if not result.converged else (
+            f"{new_cracks:.0f} points started to soften in one step" if too_many else
+            f"softening within the step left a residual of {explicit_error:.1%}")
+        self.failures.append((self.step + 1,
+                              f"{ctrl}: {reason} (step {tau.get(ctrl, 0.0):.3g})"))
+        self.cuts += 1
+        if result.converged:
+            self.tau_accuracy = tau[ctrl] if self.accuracy_cuts == 0 else self.tau_accuracy
+            self.accuracy_cuts += 1
+        asm.tangent(self.predictor_D)          # the same predictor for the retry
+        if relaxing:          # a relaxation step failed: more damping, then a step across
+            if self.viscosity < 64.0 * settings.relaxation_viscosity:
+                self.viscosity *= 4.0
+            elif not crossing:
+                self.failures.append((self.step + 1, "relaxation: one linearly implicit "
+                                                     "step accepted out of balance"))
+                self.out_of_balance_step = True
+            else:
+                raise SchemeStop(f"step {self.step + 1}: relaxation failed (last: {reason})")
+            return None
+        tau[ctrl] *= 0.5
+        if self.cuts > settings.max_cuts or tau[ctrl] < settings.min_step * self.first[ctrl]:
+            if settings.relaxation_steps > 0 and self.step > 0:
+                # let the structure jump: relax at a fixed platen displacement
+                self.failures.append((self.step + 1, f"{ctrl}: gave up; relaxing at a fixed "
+                                                     "platen displacement (a jump)"))
+                self.viscosity, self.relaxed_steps = settings.relaxation_viscosity, 0
+                tau[ctrl] *= 2.0 ** self.cuts
+                self.cuts = self.accuracy_cuts = 0
+                return None
+            raise SchemeStop(f"step {self.step + 1}: {ctrl} failed {self.cuts} times in a "
+                             f"row, step {tau[ctrl]:.3g} (last: {reason})")
+        return None
+
+    # ---- book a converged step
+    def commit(self, acc: _Accepted):
+        from .driver import StepRecord
+
+        system, settings, tau = self.system, self.settings, self.tau
+        model, asm = system.model, system.assembler
+        f_hat, free = model.load_direction, asm.free
+        result, ctrl = acc.result, acc.ctrl
+        self.step += 1
+        if acc.unhelpful and self.accuracy_cuts:   # shorter steps did not help: not kept
+            tau[ctrl] = self.tau_accuracy
+        self.cuts = self.accuracy_cuts = 0
+        self.loose_steps += int(result.loose)
+        self.loose_run = self.loose_run + 1 if result.loose and self.viscosity == 0 else 0
+        self.dq = result.q - self.q
+        account(self.energy, system, result, self.q, self.lam, self.f_old, f_hat,
+                self.viscosity)
+        lam, peak = self.lam, self.peak
+        jump = self.viscosity > 0 or (peak > 0 and lam - result.lam
+                                      > settings.jump_fraction * peak)
+        if jump and self.viscosity == 0:
+            self.failures.append((self.step, f"{ctrl}: the load dropped by "
+                                             f"{(lam - result.lam) / peak:.0%} of the peak "
+                                             "in one step"))
+        self.q, self.lam, self.f_old = result.q, result.lam, result.f_int
+        self.growth = (result.state.eps_N_max - system.state.eps_N_max,
+                       result.state.eps_T_max - system.state.eps_T_max, tau.get(ctrl, 0.0),
+                       ctrl)
+        system.state, self.damage_old = result.state, acc.damage
+        if self.explicit:        # the next step's predictor: the held law at the new history
+            system.held = _held_history(system.state, self.growth, float(self.extrapolate))
+            self.predictor_D = respond(system, self.q, "consistent", True)[1].tangent
+        elif result.tangent is not None:      # the matrix holds this tangent now
+            self.predictor_D = result.tangent
+        q, energy, report = self.q, self.energy, self.report
+        rec = StepRecord(self.step, self.lam, float(f_hat @ q),
+                         float(report @ q) if report is not None else 0.0,
+                         energy.external, energy.internal,
+                         asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
+                         asm.sum_over_ranks(energy.tension.sum()),
+                         asm.sum_over_ranks(energy.compression.sum()),
+                         result.iterations, ctrl, tau.get(ctrl, 0.0), jump, energy.viscous)
+        # the full law's out-of-balance at the accepted state (damping forces excluded:
+        # relaxation steps are marked as jumps)
+        rec.out_of_balance = float(np.max(np.abs(result.f_int[free] - self.lam
+                                                 * f_hat[free]))) / max(self.force_floor,
+                                                                        peak, self.lam)
+        self._accepted = acc
+        return rec
+
+    # ---- the wrong branch, the relaxation's end, the next step's control and length
+    def next_length(self, rec) -> str | None:
+        settings, tau, first = self.settings, self.tau, self.first
+        acc = self._accepted
+        result, ctrl = acc.result, acc.ctrl
+        free = self.system.assembler.free
+        f_hat = self.system.model.load_direction
+        lam = self.lam
+        # wrong branch: the path turned back along elastic unloading (load and displacement
+        # fall, nothing dissipates) instead of following the softening branch
+        prev_rec = self.records[-2] if len(self.records) > 1 else None
+        unloading = (prev_rec is not None and self.passed_peak
+                     and rec.displacement < prev_rec.displacement
+                     and rec.force < prev_rec.force
+                     and rec.dissipated - prev_rec.dissipated
+                     <= 1e-7 * abs(rec.external_work))
+        self.unloading_steps = self.unloading_steps + 1 if unloading else 0
+        if self.unloading_steps >= 3:
+            self.failures.append((self.step, f"{ctrl}: wrong branch (elastic unloading)"))
+            return f"step {self.step}: {ctrl} turned back onto elastic unloading (wrong branch)"
+        self.peak = max(self.peak, lam)
+        self.passed_peak = self.passed_peak or lam < 0.98 * self.peak
+        if self.viscosity > 0:
+            self.relaxed_steps += 1
+            out_of_balance = np.max(np.abs(result.f_int[free] - lam * f_hat[free]))
+            if out_of_balance <= settings.newton.tol_force_loose * max(self.force_floor,
+                                                                       self.peak):
+                self.viscosity = 0.0          # in equilibrium again: the control resumes
+            elif self.relaxed_steps >= settings.relaxation_steps:
+                return (f"step {self.step}: the relaxation did not settle in "
+                        f"{self.relaxed_steps} steps")
+            else:    # a step that converged: less damping, faster (a slow creep towards a
+                # distant equilibrium would otherwise take thousands of steps)
+                self.viscosity = max(1e-3 * settings.relaxation_viscosity, self.viscosity / 2)
+        elif self.loose_run >= 5 and settings.relaxation_steps > 0:
+            # steps that only reach the loose tolerance, one after another: the control
+            # creeps (measured: 1870 steps at 0.56 x peak, ending at 3e-7 mm, on a paper
+            # specimen); let it jump instead
+            self.failures.append((self.step, f"{ctrl}: {self.loose_run} steps in a row only "
+                                             "reached the loose tolerance; relaxing at a "
+                                             "fixed platen displacement"))
+            self.viscosity, self.relaxed_steps = settings.relaxation_viscosity, 0
+            self.loose_run = 0
+            # loose steps do not grow the step: resume no shorter than the first step
+            tau[ctrl] = max(tau[ctrl], first[ctrl])
+        if ctrl == "relaxation":
+            pass
+        elif self.step == 1:
+            tau["displacement"] = self.tau0
+            if settings.control != "displacement":
+                self.control = settings.control
+            if settings.control == "arc_length" and settings.arc_length == "spherical":
+                self.psi = float(np.linalg.norm(self.dq_unit)) / max(
+                    abs(lam) / max(rec.displacement, 1e-300), 1e-300)
+        elif (result.iterations <= settings.easy_iterations * (
+                2 if tau.get(ctrl, 0.0) < first[ctrl] else 1)
+              and acc.explicit_error <= settings.explicit_tolerance):
+            # (a step whose explicit residual is over the tolerance, unhelped by halving,
+            # does not grow: a tighter tolerance must not give longer steps). Below the
+            # first step the iterations are set by the law's switches, not by the step
+            # (9 a step at 1/36 of it, for 2700 steps, on a paper specimen's softening
+            # plateau): a step cut there must be able to grow back
+            cap = (0.05 * self.max_secant if ctrl.startswith("dissipation")
+                   else settings.max_growth * first[ctrl])
+            tau[ctrl] = min(tau[ctrl] * settings.grow, cap)
+        self.max_secant = max(self.max_secant, 0.5 * lam * rec.displacement)
+        if self.control.startswith("dissipation") and first[self.control] == 0.0:
+            # 1/1000 of the secant energy at the first event; later capped at 5 % of the
+            # largest secant energy so far
+            first[self.control] = tau[self.control] = 1e-3 * self.max_secant
+        self.prev_increment = self.dq[free]
+        return None
+
+    def result(self, stop: str, complete: bool, wall: float):
+        from .driver import PathResult
+
+        return PathResult(self.records, stop, self.failures, self.iterations,
+                          self.factorizations, wall, self.q, self.loose_steps, complete)
+
+
+def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio, system,
+                predictor_D=None):
+    fh = f_hat[free]
+    if control == "displacement":
+        return displacement_control(fh, tau)
+    if control == "indirect":
+        return indirect_control(gauge[free], tau)
+    if control in ("dissipation", "dissipation_secant"):
+        # blind while (almost) nothing dissipates: the dissipation rate per unit load
+        # against the work rate (or, secant form: tangent and secant compliance alike)
+        dq_f = solve_free(system, fh)
+        work_rate = abs(lam * float(fh @ dq_f))
+        if control == "dissipation":
+            c = ExactDissipation(system, tau, SimpleNamespace(tangent=predictor_D))
+            rate = abs(float(c.h_q @ dq_f))
+        else:
+            c = dissipation_control(fh, q[free], lam, tau)
+            rate = abs(float(c.h_q @ dq_f) + c.h_l)
+            work_rate = 0.5 * (work_rate + abs(float(fh @ q[free])))
+        if rate <= blind_ratio * work_rate:
+            raise StepFailure("dissipation: blind (no dissipation yet)")
+        return c
+    return ArcLength(tau, psi, float(fh @ fh), prev)
+
+
+def _held_history(state, growth, ratio: float):
+    """The history an explicit step holds: the committed maxima of eq (28), extrapolated by
+    ``ratio`` (this step's length / the last one's) times their growth in the last step, as
+    IMPL-EX does (Oliver, Huespe & Cante 2008): held constant, a softening point lags its
+    boundary by a whole step and the path overshoots by the first-order error."""
+    if growth is None or ratio <= 0.0:
+        return state
+    return replace(state, eps_N_max=state.eps_N_max + ratio * growth[0],
+                   eps_T_max=state.eps_T_max + ratio * growth[1])
