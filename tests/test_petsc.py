@@ -31,3 +31,42 @@ def test_petsc_assembles_and_solves_directly(capsys):
     with capsys.disabled():
         print(f"\nPETSc {'.'.join(map(str, PETSc.Sys.getVersion()))}; factor packages: "
               f"{', '.join(present) or 'none (PETSc native LU only)'}")
+
+
+def _swap_pairs(n: int):
+    """A = blocks [[0, 1], [2, 0]]: non-singular, but every LU without pivoting meets a zero
+    pivot at once."""
+    from petsc4py import PETSc
+
+    A = PETSc.Mat().createAIJ([n, n], nnz=2)
+    for i in range(0, n, 2):
+        A.setValue(i, i + 1, 1.0)
+        A.setValue(i + 1, i, 2.0)
+    A.assemble()
+    return A
+
+
+def test_default_lu_falls_back_to_a_pivoting_package_and_says_so():
+    import pytest
+
+    from ldpm_implicit.solvers.linear import LinearSolver, SolverError, pivoting_package
+
+    if pivoting_package(False) == "petsc":
+        pytest.skip("no pivoting factor package in this PETSc")
+    A = _swap_pairs(6)
+    solver = LinearSolver(A, prefix="fallback_test_")
+    assert solver.description.endswith("/petsc")          # the small serial default
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.setArray(np.arange(1.0, 7.0))
+    solver.solve(b, x)
+    # A x = b: x[i + 1] = b[i], 2 x[i] = b[i + 1]
+    assert np.allclose(x.getArray(), [1.0, 1.0, 2.0, 3.0, 3.0, 5.0], rtol=1e-12)
+    assert not solver.description.endswith("/petsc")
+    assert solver.fallback_note and "no pivoting" in solver.fallback_note
+    solver.destroy()
+    # the user's own choice is kept: no silent switch, the failure is raised
+    chosen = LinearSolver(_swap_pairs(6), {"pc_factor_mat_solver_type": "petsc"},
+                          prefix="fallback_chosen_")
+    with pytest.raises(SolverError):
+        chosen.solve(b, x)
+    chosen.destroy()
