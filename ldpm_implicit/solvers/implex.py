@@ -191,12 +191,14 @@ class ImplexScheme:
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
-        # after a marked step, where the law's jumps leave errors that no iteration removes,
-        # corrections are skipped unless the step is over `diverged` (measured on a paper
-        # circles specimen: to 20 % post-peak 4030 factorizations against 7616, the same
-        # peak, the energy residual +0.98 % against +1.12 %)
+        # after one marked step, where the law's jumps leave errors that no iteration
+        # removes, corrections are skipped unless the step is over `diverged` (measured on a
+        # paper circles specimen: to 20 % post-peak 4030 factorizations against 7616, the
+        # same peak); after two or more in a row they are not (skipped there too, a paper
+        # ellipses_2 specimen sat in a 2-4 step cycle of 1.6-2.0 % for 4000 steps)
         if (err > ix.correct_above and np.isfinite(err)
-                and (self.trusted or ix.correct_after_jump or err > ix.diverged)):
+                and (self.trusted or self.over_run >= 2 or ix.correct_after_jump
+                     or err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
