@@ -3,8 +3,9 @@
 Defaults (pushed under the prefix only where the user set nothing): ``-ldpm_ksp_type preonly
 -ldpm_pc_type lu`` with, on one rank and up to ``SMALL_SYSTEM`` unknowns, PETSc's own LU in
 the AMD ordering (``-ldpm_pc_factor_mat_solver_type petsc -ldpm_pc_factor_mat_ordering_type
-amd``: on the 1656-DOF paper specimen one factorization and two solves took 1.7 ms against
-MUMPS's 5.7 ms, docs/benchmarks.md), else the first factor package present of mumps |
+amd``: on the 1656-DOF paper specimen a factorization and a solve took 1.2 ms against
+MUMPS's 5 ms, at 6612 DOFs 12 against 24 ms; at 26 364 MUMPS was the faster in one run of
+docs/benchmarks.md's and the slower in another), else the first factor package present of mumps |
 umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
 (a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
 and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
@@ -22,7 +23,7 @@ PREFIX = "ldpm_"
 
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
-SMALL_SYSTEM = 30000         # unknowns up to which PETSc's own LU is the serial default
+SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
 
 
 class SolverError(RuntimeError):
