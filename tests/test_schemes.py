@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 207 for 82 steps; 1.46 per step on a paper specimen)
+    # over 0.3 % (measured 216 for 79 steps; a median of 2.07 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -75,7 +75,7 @@ def test_implex_balance_columns(implex):
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
               - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
-    # the out-of-balance work of a first-order scheme: measured 0.13 % here, up to 1.6 %
+    # the out-of-balance work of a first-order scheme: measured 0.15 % here, up to 2.2 %
     # on paper specimens (docs/results.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01
 
@@ -84,14 +84,14 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
     s, c = explicit
     assert s["complete"] and s["peak_passed"]
     k = int(np.argmax(c["axial_stress"]))
-    # quasi-static before the peak: kinetic energy a small part of the work (measured 0.3 %)
+    # quasi-static before the peak: kinetic energy a small part of the work (measured 0.08 %)
     assert c["kinetic_energy"][k] < 0.01 * c["external_work"][k]
     # central difference conserves energy to round-off plus the trapezoidal work sums
     assert abs(s["energy_residual"]) < 1e-3
 
 
 def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.59 (IMPL-EX) and 27.68 MPa (explicit dynamics): -0.3 %
+    # measured 27.64 (IMPL-EX) and 27.68 MPa (explicit dynamics): -0.14 %
     assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
 
 
@@ -140,10 +140,10 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 382 -> 684 steps) moves the peak by <= 1 %
-    (measured 26.03 -> 25.92 MPa, 0.40 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.7, 2.0, 0.1 %); the peak agrees
-    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.2 %)
+    error target (the step length, about halved: 412 -> 596 steps) moves the peak by <= 1 %
+    (measured 25.93 -> 25.89 MPa, 0.16 %) and the stress at lateral strains of 2, 4 and 8 x
+    the one at the peak by <= 3 % of the peak (measured 0.4, 0.1, 1.2 %); the peak agrees
+    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.3 %)
     to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
     lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
@@ -171,11 +171,11 @@ def test_implex_converges_as_its_step_is_halved():
 
 
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
-    """30 x 60 mm, seed 2, 40 % aggregates: a step past the peak stays 95 % out of balance after its
-    corrections; the cells move dynamically at the fixed platen to the next equilibrium
-    (measured: 1918 explicit steps, ending at 1.55 %), the damping's work is booked, and the
-    run reaches 20 % post-peak with its energy closed (measured +0.02 %). Without the
-    passage the run stopped there as diverged."""
+    """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
+    after their corrections; the cells move dynamically at the fixed platen to the next
+    equilibrium (measured: two passages, 41 and 42 explicit steps), the damping's work is
+    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.23 %).
+    Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
                                                                   "fraction = 0.4")
