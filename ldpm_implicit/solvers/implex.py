@@ -40,8 +40,7 @@ from .energy import (
     snapshot_energy,
 )
 from .explicit_dynamics import relax
-from .implex_law import extrapolated, linear_law
-from .linear import SolverError
+from .implex_law import correct, extrapolated, linear_step
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
 
@@ -172,7 +171,7 @@ class ImplexScheme:
                  else 0.0)
             carry = ((1 - ix.feedback) * (self.f_n[free] - lam * fh) if ix.feedback < 1
                      else None)
-            q_new, lam_new, f_new, res, err, Dq = _linear_step(
+            q_new, lam_new, f_new, res, err, Dq = linear_step(
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
                 c, scale, floor, carry, ix.min_stiffness)
             self.factorizations += 1
@@ -186,7 +185,7 @@ class ImplexScheme:
         if (err > ix.tolerance or not np.isfinite(err)) and r > 0:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
-            alt = _linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
+            alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
                                ix.min_stiffness)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
@@ -201,7 +200,7 @@ class ImplexScheme:
                      or err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
-            q_new, lam_new, f_new, res, err, n = _correct(system, q_new, lam_new, f_new, res,
+            q_new, lam_new, f_new, res, err, n = correct(system, q_new, lam_new, f_new, res,
                                                           err, c, ix, scale, floor)
             self.factorizations += n
             self.corrections += n
@@ -366,63 +365,3 @@ class ImplexScheme:
         out.iterations = self.step + self.corrections
         out.evaluations = self.evaluations
         return out
-
-
-def _linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
-                 min_stiffness: float = 0.0):
-    """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
-    f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
-    (q, lam, f_int, response, out-of-balance / scale, Dq)."""
-    asm = system.assembler
-    free = asm.free
-    fh = system.model.load_direction[free]
-    s0, S = linear_law(system, eps_star, min_stiffness)
-    asm.tangent(S)
-    f0 = asm.internal_force(s0[:, 0], s0[:, 1])
-    rhs = lam * fh - f0[free]
-    if carry is not None:
-        rhs = rhs + carry
-    a0 = solve_free(system, rhs)
-    b = solve_free(system, fh)
-    cb = float(c @ b)
-    if abs(cb) < 1e-300:
-        raise SolverError("implex: the control is blind to the load")
-    Dl = (tau - float(c @ a0)) / cb
-    Dq = a0 + Dl * b
-    q_new = q.copy()
-    q_new[free] += Dq
-    f_new, res = respond(system, q_new, "none")
-    lam_new = lam + Dl
-    err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(scale, abs(lam_new), floor)
-    return q_new, lam_new, f_new, res, err, Dq
-
-
-def _correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
-    """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
-    constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
-    the best iterate, its error and the number of factorizations."""
-    asm = system.assembler
-    free, fh = asm.free, system.model.load_direction[asm.free]
-    best = (q, lam, f, res, err)
-    n = 0
-    for _ in range(ix.corrections):
-        _, S = linear_law(system, system.model.kin.strains(q, system.points),
-                          ix.min_stiffness)
-        asm.tangent(S)
-        n += 1
-        da = solve_free(system, lam * fh - f[free])
-        db = solve_free(system, fh)
-        dl = -float(c @ da) / float(c @ db)
-        q = q.copy()
-        q[free] += da + dl * db
-        lam = lam + dl
-        f, res = respond(system, q, "none")
-        err = float(np.max(np.abs(f[free] - lam * fh))) / max(scale, abs(lam), floor)
-        if not np.isfinite(err):
-            break
-        if err < best[4]:
-            best = (q, lam, f, res, err)
-        if err <= ix.target:
-            break
-    return (*best, n)
-

@@ -1,6 +1,6 @@
-"""The IMPL-EX step's linear law (docs/solvers.md, "Step schemes"): each point's stress
-linear in its strains within a step, its branch and slope taken at the extrapolated
-strains."""
+"""The IMPL-EX step's linear law and solves (docs/solvers.md, "Step schemes"): each point's
+stress linear in its strains within a step, its branch and slope taken at the extrapolated
+strains; the step's bordered linear problem; the secant corrections on the full law."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate
-from .static import System
+from .linear import SolverError
+from .static import System, respond, solve_free
 
 
 def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
@@ -83,3 +84,62 @@ def extrapolated(eps_n, de_last, de_prev, r: float):
         return eps_n
     steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
     return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
+
+
+def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
+                 min_stiffness: float = 0.0):
+    """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
+    f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
+    (q, lam, f_int, response, out-of-balance / scale, Dq)."""
+    asm = system.assembler
+    free = asm.free
+    fh = system.model.load_direction[free]
+    s0, S = linear_law(system, eps_star, min_stiffness)
+    asm.tangent(S)
+    f0 = asm.internal_force(s0[:, 0], s0[:, 1])
+    rhs = lam * fh - f0[free]
+    if carry is not None:
+        rhs = rhs + carry
+    a0 = solve_free(system, rhs)
+    b = solve_free(system, fh)
+    cb = float(c @ b)
+    if abs(cb) < 1e-300:
+        raise SolverError("implex: the control is blind to the load")
+    Dl = (tau - float(c @ a0)) / cb
+    Dq = a0 + Dl * b
+    q_new = q.copy()
+    q_new[free] += Dq
+    f_new, res = respond(system, q_new, "none")
+    lam_new = lam + Dl
+    err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(scale, abs(lam_new), floor)
+    return q_new, lam_new, f_new, res, err, Dq
+
+
+def correct(system: System, q, lam, f, res, err, c, ix, scale, floor):  # ix: ImplexSettings
+    """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
+    constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
+    the best iterate, its error and the number of factorizations."""
+    asm = system.assembler
+    free, fh = asm.free, system.model.load_direction[asm.free]
+    best = (q, lam, f, res, err)
+    n = 0
+    for _ in range(ix.corrections):
+        _, S = linear_law(system, system.model.kin.strains(q, system.points),
+                          ix.min_stiffness)
+        asm.tangent(S)
+        n += 1
+        da = solve_free(system, lam * fh - f[free])
+        db = solve_free(system, fh)
+        dl = -float(c @ da) / float(c @ db)
+        q = q.copy()
+        q[free] += da + dl * db
+        lam = lam + dl
+        f, res = respond(system, q, "none")
+        err = float(np.max(np.abs(f[free] - lam * fh))) / max(scale, abs(lam), floor)
+        if not np.isfinite(err):
+            break
+        if err < best[4]:
+            best = (q, lam, f, res, err)
+        if err <= ix.target:
+            break
+    return (*best, n)
