@@ -59,7 +59,7 @@ def main(specimens: list[str]) -> None:
             we, _ = ldpm_run(family, int(seed), ["--set", 'solver.scheme="explicit_dynamics"',
                                                  "--set", "solver.stop_post_peak=0.98"],
                              Path(tmp) / "explicit")
-        reached = "post-peak target" in (si.get("stop_reason") or "")
+        reached = bool(si.get("reached_20pct_post_peak"))
         mob = si.get("max_out_of_balance")
         print(f"| {family} seed {seed} | {wi:.1f} | {we:.1f} | {wi / we:.2f} | {reached} | "
               f"{si.get('complete')} | {'-' if mob is None else f'{mob:.2%}'} | "

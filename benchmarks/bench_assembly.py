@@ -76,7 +76,8 @@ def measure(scale: int) -> str:
     choices.update({p: {"pc_factor_mat_solver_type": p} for p in factor_packages()
                     if p != "superlu_dist"})
     for package, options in choices.items():
-        solver = LinearSolver(asm.A, options, prefix=f"bench_{package.split()[0]}_")
+        tag = package.replace(" (", "_").rstrip(")")        # an options prefix of its own
+        solver = LinearSolver(asm.A, options, prefix=f"bench_{tag}_")
         asm.set_rhs(np.ones(asm.n_free))
 
         def factor_and_solve(solver=solver):

@@ -162,7 +162,7 @@ class ImplexScheme:
         model, asm = system.model, system.assembler
         p, free = model.params, asm.free
         q, lam, tau, c, floor = self.q, self.lam, self.tau, self.c, self.floor
-        self.scale = scale = max(self.peak, floor)
+        scale = max(self.peak, floor)
         min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
         last_err = np.inf
         while True:
@@ -186,7 +186,7 @@ class ImplexScheme:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
-                               ix.min_stiffness)
+                              ix.min_stiffness)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq = alt
@@ -316,18 +316,17 @@ class ImplexScheme:
                          self.damping_work)
         rec.out_of_balance = err
         rec.jump_work = self.jump_work
-        self.err = err
         return rec
 
     # ---- the next step: the control, and its length from this step's error
     def next_length(self, rec) -> None:
-        ix, err, tau, min_tau = self.ix, self.err, self.tau, self.min_tau
+        ix, err, tau, min_tau = self.ix, rec.out_of_balance, self.tau, self.min_tau
         self.peak = max(self.peak, self.lam)
         self.passed_peak = self.passed_peak or self.lam < 0.98 * self.peak
+        if self.step == 1:                # from the first event on, the run's own control
+            self.c = self.c_ctrl
         self.tau_last = float(self.c @ self.Dq)
         if self.step == 1:
-            self.c = self.c_ctrl
-            self.tau_last = float(self.c @ self.Dq)
             self.tau = self.first
         else:
             # grow below the target, hold between it and the tolerance, else halve; near

@@ -4,12 +4,17 @@ strains; the step's bordered linear problem; the secant corrections on the full 
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate
 from .linear import SolverError
 from .static import System, respond, solve_free
+
+if TYPE_CHECKING:
+    from .implex import ImplexSettings
 
 
 def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
@@ -115,7 +120,7 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     return q_new, lam_new, f_new, res, err, Dq
 
 
-def correct(system: System, q, lam, f, res, err, c, ix, scale, floor):  # ix: ImplexSettings
+def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
     """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
     constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
     the best iterate, its error and the number of factorizations."""

@@ -169,9 +169,8 @@ class LinearSolver:
                 raise
             package, self._fallback = self._fallback, None
             self.ksp.getPC().setFactorSolverType(package)
-            reason = str(exc).split(":")[1].strip() if ":" in str(exc) else str(exc)
-            self.fallback_note = (f"PETSc's LU (no pivoting) failed ({reason}); {package} "
-                                  "for the rest of the run")
+            self.fallback_note = (f"PETSc's LU (no pivoting) failed ({exc}); {package} for "
+                                  "the rest of the run")
             return self._solve(b, x)
 
     def _solve(self, b, x) -> int:
