@@ -94,6 +94,8 @@ class StepRecord:
     out_of_balance: float = float("nan")   # ||f_int - lambda f_hat||_inf / peak force
     kinetic: float = 0.0    # kinetic energy (dynamic schemes), N mm per mm
     jump_work: float = 0.0  # out-of-balance work of the marked steps so far (IMPL-EX)
+    step_error: float = float("nan")  # IMPL-EX: the step's own error, what its length is
+    #                                   judged by past the peak (implex.ImplexScheme)
 
     @property
     def dissipated(self) -> float:

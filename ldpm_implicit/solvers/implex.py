@@ -91,8 +91,8 @@ def implex_path(system: System, settings, height: float, width: float,
 @dataclass
 class _Step:
     """An accepted IMPL-EX step before it is booked: the new displacements, load, internal
-    force, the full law's response there, its error, its increment of the free DOFs and the
-    dynamic passage it took (or None)."""
+    force, the full law's response there, its error, its increment of the free DOFs, the
+    dynamic passage it took (or None) and its own error (what its length is judged by)."""
 
     q: np.ndarray
     lam: float
@@ -101,6 +101,7 @@ class _Step:
     err: float
     Dq: np.ndarray
     passage: object = None
+    own: float = float("nan")
 
 
 class ImplexScheme:
@@ -171,9 +172,9 @@ class ImplexScheme:
                  else 0.0)
             carry = ((1 - ix.feedback) * (self.f_n[free] - lam * fh) if ix.feedback < 1
                      else None)
-            q_new, lam_new, f_new, res, err, Dq = linear_step(
+            q_new, lam_new, f_new, res, err, Dq, r0 = linear_step(
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
-                c, scale, floor, carry, ix.min_stiffness)
+                c, scale, floor, carry, ix.min_stiffness, zero=self.passed_peak)
             self.factorizations += 1
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
@@ -186,10 +187,10 @@ class ImplexScheme:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
-                              ix.min_stiffness)
+                              ix.min_stiffness, zero=self.passed_peak)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
-                q_new, lam_new, f_new, res, err, Dq = alt
+                q_new, lam_new, f_new, res, err, Dq, r0 = alt
         # after one marked step, where the law's jumps leave errors that no iteration
         # removes, corrections are skipped unless the step is over `diverged` (measured on a
         # paper circles specimen: to 20 % post-peak 4030 factorizations against 7616, the
@@ -204,6 +205,7 @@ class ImplexScheme:
                                                           err, c, ix, scale, floor)
             self.factorizations += n
             self.corrections += n
+            r0 = None                     # the corrections' error is all the step's
         passage = None
         # a step over `diverged` has no equilibrium near it; so, optionally, has the
         # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
@@ -253,7 +255,20 @@ class ImplexScheme:
                 "the peak force after corrections"
                 + (" and a dynamic passage" if passage is not None else "")
                 + ": the path diverged (incomplete)")
-        return _Step(q_new, lam_new, f_new, res, err, Dq, passage)
+        own = err
+        if r0 is not None and passage is None:
+            # the step's own error: where a step of zero length leaves the last
+            # out-of-balance as it was (within 20 %), the step's matrix cannot move it (a
+            # cell its open or sliding facets do not hold, pushed by a force they do not
+            # answer), and what the zero-length step leaves there is not the step's
+            # length's (measured on a paper ellipses_3 specimen's plateau: 0.23 % at 0.05 to
+            # 16 x the step, over the target, which held the step there for 6469 steps)
+            r_n = self.f_n[free] - lam * fh
+            r_new = f_new[free] - lam_new * fh
+            stuck = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
+            own = min(err, float(np.max(np.abs(np.where(stuck, r_new - r0, r_new))))
+                      / max(scale, abs(lam_new), floor))
+        return _Step(q_new, lam_new, f_new, res, err, Dq, passage, own)
 
     # ---- book the step: energies, the marks, the history
     def commit(self, s: _Step):
@@ -315,12 +330,15 @@ class ImplexScheme:
                          1, self.control if step > 1 else "displacement", self.tau, jump,
                          self.damping_work)
         rec.out_of_balance = err
+        rec.step_error = s.own
         rec.jump_work = self.jump_work
         return rec
 
     # ---- the next step: the control, and its length from this step's error
     def next_length(self, rec) -> None:
         ix, err, tau, min_tau = self.ix, rec.out_of_balance, self.tau, self.min_tau
+        if self.passed_peak and np.isfinite(rec.step_error):
+            err = rec.step_error           # past the peak: the step's own error (attempt)
         self.peak = max(self.peak, self.lam)
         self.passed_peak = self.passed_peak or self.lam < 0.98 * self.peak
         if self.step == 1:                # from the first event on, the run's own control

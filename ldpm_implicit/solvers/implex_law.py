@@ -92,10 +92,12 @@ def extrapolated(eps_n, de_last, de_prev, r: float):
 
 
 def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
-                 min_stiffness: float = 0.0):
+                 min_stiffness: float = 0.0, zero: bool = False):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
-    (q, lam, f_int, response, out-of-balance / scale, Dq)."""
+    (q, lam, f_int, response, out-of-balance / scale, Dq, R0). zero: R0 is the free DOFs'
+    out-of-balance f_int - lambda f_hat (N/mm) the same solve leaves at tau = 0 (one more
+    law evaluation, no factorization), else None."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
@@ -117,7 +119,13 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     f_new, res = respond(system, q_new, "none")
     lam_new = lam + Dl
     err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(scale, abs(lam_new), floor)
-    return q_new, lam_new, f_new, res, err, Dq
+    r0 = None
+    if zero:
+        l0 = -float(c @ a0) / cb
+        q0 = q.copy()
+        q0[free] += a0 + l0 * b
+        r0 = respond(system, q0, "none")[0][free] - (lam + l0) * fh
+    return q_new, lam_new, f_new, res, err, Dq, r0
 
 
 def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
