@@ -152,3 +152,28 @@ def test_time_series_and_crack_map(tension_run):
     pts = last.points[last.cells[0].data].mean(axis=1)
     open_x = pts[w > 0.1 * w.max(), 0]
     assert open_x.min() < 0.15 * 30.0 and open_x.max() > 0.85 * 30.0
+
+
+def test_snapshots_follow_the_path_not_the_steps():
+    """The ParaView frames: the first step, then one wherever the stress moved by 5 % of the
+    peak or a strain by 5 % of its value. A path of 20 000 short steps (a ramp to the peak,
+    then a saw-tooth of +-1 % of it while the lateral strain grows 1e-3 -> 4e-2) gets the
+    frames the path asks for, not one per step or per tooth: measured 160 (414 at 2 %)."""
+    from types import SimpleNamespace
+
+    from ldpm_implicit.io.run_outputs import snapshot_due
+
+    lattice = SimpleNamespace(width=150.0, height=300.0)
+    snap: dict = {}
+    n, frames = 20000, 0
+    for k in range(n):
+        ramp = min(k / 1000, 1.0)
+        tooth = 0.01 * (-1) ** k if k > 1000 else 0.0
+        stress = 25.0 * (ramp - 0.4 * max(k - 1000, 0) / n + tooth)
+        lateral = 1e-3 + 4e-2 * max(k - 1000, 0) / n
+        rec = SimpleNamespace(force=stress * lattice.width,
+                              displacement=1.3e-3 * (k + 1) / 1000 * lattice.height,
+                              gauge=lateral * lattice.width)
+        frames += snapshot_due(rec, snap, lattice)
+    assert 100 <= frames <= 250
+    assert snapshot_due(SimpleNamespace(force=0.0, displacement=0.0, gauge=0.0), {}, lattice)

@@ -58,16 +58,18 @@ def whole_state(system, state):
 
 
 def snapshot_due(rec, snap: dict, lattice) -> bool:
-    """A ParaView snapshot at the first step and then wherever the stress (by 2 % of the
-    peak so far), the axial or the lateral strain (by 2 % of its value, at least 1e-5)
-    moved since the last one: a few hundred files however short the steps are (every 5th
-    step wrote 7600 files for a 19 000-step run)."""
+    """A ParaView snapshot at the first step and then wherever the stress (by 5 % of the
+    peak so far), the axial or the lateral strain (by 5 % of its value, at least 1e-5)
+    moved since the last one: one to two hundred files however short the steps are (every
+    5th step wrote 7600 files for a 19 000-step run; at 2 % a paper specimen's 8082 steps
+    wrote 410 pairs, 224 MB and ~10 % of its run time, most of them for the stress's
+    saw-tooth on a friction plateau; at 5 %, 147)."""
     now = (rec.force / lattice.width, rec.displacement / lattice.height, rec.gauge / lattice.width)
     last = snap.get("written")
     peak = max(snap.get("peak_stress", 0.0), now[0])
     snap["peak_stress"] = peak
-    due = last is None or (abs(now[0] - last[0]) >= 0.02 * peak
-                           or any(abs(a - b) >= max(0.02 * abs(a), 1e-5)
+    due = last is None or (abs(now[0] - last[0]) >= 0.05 * peak
+                           or any(abs(a - b) >= max(0.05 * abs(a), 1e-5)
                                   for a, b in zip(now[1:], last[1:])))
     if due:
         snap["written"] = now
