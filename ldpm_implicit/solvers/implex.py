@@ -40,15 +40,15 @@ from .energy import (
     snapshot_energy,
 )
 from .explicit_dynamics import relax
-from .implex_law import correct, extrapolated, linear_step
+from .implex_law import chords, correct, extrapolated, linear_step
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
 
 # the loop's state between two steps: what a checkpoint keeps, a resumed run restores
 IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
-               "de_prev", "tau_last", "tau", "c", "peak", "passed_peak", "factorizations",
-               "corrections", "trusted", "jump_work", "step", "gauge", "damping_work",
-               "evaluations", "over_run", "state")
+               "de_prev", "ds_last", "tau_last", "tau", "c", "peak", "passed_peak",
+               "factorizations", "corrections", "trusted", "jump_work", "step", "gauge",
+               "damping_work", "evaluations", "over_run", "state")
 
 
 @dataclass(frozen=True)
@@ -71,6 +71,8 @@ class ImplexSettings:
     passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
     #                                  sigma_t / E0 along the failed step
     extrapolate: bool = True         # the branch taken at the extrapolated strains
+    chord: bool = True               # points whose last two increments alternate answer
+    #                                  with the chord of their last increment
 
 
 def implex_path(system: System, settings, height: float, width: float,
@@ -149,6 +151,7 @@ class ImplexScheme:
         self.records, self.failures = [], []
         self.eps_n = model.kin.strains(self.q, system.points)
         self.de_last = self.de_prev = np.zeros((3, npts))
+        self.ds_last = np.zeros((2, npts))   # the last step's stress increments (MPa)
         self.tau_last = 0.0           # the last step's increment of the current control
         self.peak, self.passed_peak = 0.0, False
         self.factorizations = self.corrections = 0
@@ -166,6 +169,8 @@ class ImplexScheme:
         scale = max(self.peak, floor)
         min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
         last_err = np.inf
+        chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
+                 if ix.chord else None)
         while True:
             # after a marked step the last increment is no guide: no extrapolation
             r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
@@ -174,7 +179,7 @@ class ImplexScheme:
                      else None)
             q_new, lam_new, f_new, res, err, Dq, r0 = linear_step(
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
-                c, scale, floor, carry, ix.min_stiffness, zero=self.passed_peak)
+                c, scale, floor, carry, ix.min_stiffness, zero=self.passed_peak, chord=chord)
             self.factorizations += 1
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
@@ -187,7 +192,7 @@ class ImplexScheme:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
-                              ix.min_stiffness, zero=self.passed_peak)
+                              ix.min_stiffness, zero=self.passed_peak, chord=chord)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq, r0 = alt
@@ -202,7 +207,7 @@ class ImplexScheme:
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = correct(system, q_new, lam_new, f_new, res,
-                                                          err, c, ix, scale, floor)
+                                                          err, c, ix, scale, floor, chord)
             self.factorizations += n
             self.corrections += n
             r0 = None                     # the corrections' error is all the step's
@@ -315,6 +320,9 @@ class ImplexScheme:
         self.trusted = not jump
         self.over_run = self.over_run + 1 if err > ix.tolerance and passage is None else 0
         eps_new = model.kin.strains(s.q, system.points)
+        new = s.res.state
+        self.ds_last = np.array([new.sigma_N - system.state.sigma_N,
+                                 new.sigma_T - system.state.sigma_T])
         self.de_prev, self.de_last = self.de_last, np.array(eps_new) - np.array(self.eps_n)
         self.eps_n = eps_new
         self.q, self.lam, self.f_n = s.q, s.lam, s.f_int

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from .implex import ImplexSettings
 
 
-def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
+def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None):
     """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
     slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
     points): (s0 (p, 2), S (p, 2, 3)).
@@ -25,7 +25,8 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
     In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
     friction). In tension, where e* lies on the tensile boundary, s~ is the secant
     k* (e_N, alpha (e_T - slip)) with k* = sigma / eps at e*: IMPL-EX's extrapolated
-    damage, which keeps S positive through softening; inside it, the elastic stiffness."""
+    damage, which keeps S positive through softening; inside it, the elastic stiffness.
+    chord: (mask, k_N, k_T) from ``chords``, the points that answer with their chord."""
     model, pts = system.model, system.points
     p = model.params
     a = p.alpha
@@ -66,6 +67,19 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0):
     s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
     s0[soft, 0] = k * old.eps_N[soft]
     s0[soft, 1] = a * k * (old.eps_T[soft] - st.eps_T_slip[soft])
+    if chord is not None:
+        # a point whose last two increments alternate answers with the chord of its last
+        # increment from its committed stress: a point switching branch every step (open
+        # and shut, stick and slip) otherwise sets up a two-step cycle the step control
+        # cannot leave (measured on a paper squares specimen past the peak: 4753 steps at
+        # the shortest step, each 1.00-1.03 % out of balance with the sign of two cells'
+        # residuals alternating; with the chord 0.14 % at the next step, 0.02 % after 5)
+        alt, kN, kT = chord
+        S[alt] = 0.0
+        S[alt, 0, 0] = kN[alt]
+        S[alt, 1, 1] = kT[alt]
+        s0[alt, 0] = old.sigma_N[alt]
+        s0[alt, 1] = old.sigma_T[alt]
     if min_stiffness > 0:
         # a fragment held only by wide-open or sliding facets has ~no stiffness and moves
         # far under a small residual: steps a little longer than the shortest came out
@@ -91,17 +105,33 @@ def extrapolated(eps_n, de_last, de_prev, r: float):
     return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
 
 
+def chords(system: System, de_last, de_prev, ds_last, min_stiffness: float = 0.0):
+    """The points whose last two increments (e_N, e_T) alternate, and the chord of each
+    point's last increment, k_N = Ds_N / De_N in [floor, E0], k_T = Ds_T / De_T in
+    [floor, alpha E0] (floor: min_stiffness x the elastic one, at least the tangent floor;
+    the elastic one where the increment is ~0): (mask, k_N, k_T) for ``linear_law``."""
+    model = system.model
+    p = model.params
+    lo = max(min_stiffness, TANGENT_FLOOR)
+    alt = (np.sum(de_last[:2] * de_prev[:2], axis=0) < 0.0) & ~model.platen_point[system.points]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        kN = np.where(np.abs(de_last[0]) > 1e-12, ds_last[0] / de_last[0], p.E0)
+        kT = np.where(np.abs(de_last[1]) > 1e-12, ds_last[1] / de_last[1], p.alpha * p.E0)
+    return (alt, np.clip(kN, lo * p.E0, p.E0),
+            np.clip(kT, lo * p.alpha * p.E0, p.alpha * p.E0))
+
+
 def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
-                 min_stiffness: float = 0.0, zero: bool = False):
+                 min_stiffness: float = 0.0, zero: bool = False, chord=None):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
     (q, lam, f_int, response, out-of-balance / scale, Dq, R0). zero: R0 is the free DOFs'
     out-of-balance f_int - lambda f_hat (N/mm) the same solve leaves at tau = 0 (one more
-    law evaluation, no factorization), else None."""
+    law evaluation, no factorization), else None. chord: as linear_law's."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
-    s0, S = linear_law(system, eps_star, min_stiffness)
+    s0, S = linear_law(system, eps_star, min_stiffness, chord)
     asm.tangent(S)
     f0 = asm.internal_force(s0[:, 0], s0[:, 1])
     rhs = lam * fh - f0[free]
@@ -128,17 +158,18 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     return q_new, lam_new, f_new, res, err, Dq, r0
 
 
-def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor):
+def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor,
+            chord=None):
     """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
-    constraint held (c . dq = 0), S the step's positive stiffness at the iterate; returns
-    the best iterate, its error and the number of factorizations."""
+    constraint held (c . dq = 0), S the step's positive stiffness at the iterate (chord: as
+    linear_law's); returns the best iterate, its error and the number of factorizations."""
     asm = system.assembler
     free, fh = asm.free, system.model.load_direction[asm.free]
     best = (q, lam, f, res, err)
     n = 0
     for _ in range(ix.corrections):
         _, S = linear_law(system, system.model.kin.strains(q, system.points),
-                          ix.min_stiffness)
+                          ix.min_stiffness, chord)
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])

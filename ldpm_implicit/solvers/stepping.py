@@ -35,8 +35,11 @@ def loop_state(scheme) -> dict:
 
 
 def restore(scheme, resume: dict) -> None:
-    """Set the scheme's state from a checkpoint's ``loop_state`` dict."""
+    """Set the scheme's state from a checkpoint's ``loop_state`` dict (a name it lacks, from
+    a checkpoint of an older version, keeps the scheme's initial value)."""
     for k in scheme.LOOP:
+        if k not in resume:
+            continue
         if k == "state":
             scheme.system.state = resume[k]
         else:
