@@ -71,8 +71,9 @@ class ImplexSettings:
     passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
     #                                  sigma_t / E0 along the failed step
     extrapolate: bool = True         # the branch taken at the extrapolated strains
-    chord: bool = True               # points whose last two increments alternate answer
-    #                                  with the chord of their last increment
+    chord: bool = False              # points whose last two increments alternate answer
+    #                                  with the chord of their last increment (off:
+    #                                  docs/solvers.md, "Chords for alternating points")
 
 
 def implex_path(system: System, settings, height: float, width: float,

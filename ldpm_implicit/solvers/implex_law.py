@@ -70,10 +70,12 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None)
     if chord is not None:
         # a point whose last two increments alternate answers with the chord of its last
         # increment from its committed stress: a point switching branch every step (open
-        # and shut, stick and slip) otherwise sets up a two-step cycle the step control
-        # cannot leave (measured on a paper squares specimen past the peak: 4753 steps at
-        # the shortest step, each 1.00-1.03 % out of balance with the sign of two cells'
-        # residuals alternating; with the chord 0.14 % at the next step, 0.02 % after 5)
+        # and shut, stick and slip) sets up a two-step cycle the step control cannot leave
+        # (a paper squares specimen past the peak: 4753 steps at the shortest step, each
+        # 1.00-1.03 % out of balance, two cells' residuals alternating in sign; with the
+        # chord 0.14 % at the next step, 0.02 % after 5). Off by default: at the final
+        # drop the chords' soft points sent 10 of 29 study specimens through runs of
+        # dynamic passages booking -2 to -12 % jump work (docs/solvers.md)
         alt, kN, kT = chord
         S[alt] = 0.0
         S[alt, 0, 0] = kN[alt]
