@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 216 for 79 steps; a median of 2.07 a step on the paper specimens)
+    # over 0.3 % (measured 216 for 79 steps; a median of 2.29 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -75,7 +75,7 @@ def test_implex_balance_columns(implex):
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
               - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
-    # the out-of-balance work of a first-order scheme: measured 0.15 % here, up to 2.2 %
+    # the out-of-balance work of a first-order scheme: measured 0.15 % here, up to 1.8 %
     # on paper specimens (docs/results.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01
 
@@ -140,10 +140,10 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 412 -> 596 steps) moves the peak by <= 1 %
-    (measured 25.93 -> 25.89 MPa, 0.16 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.4, 0.1, 1.2 %); the peak agrees
-    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.3 %)
+    error target (the step length, about halved: 333 -> 453 steps) moves the peak by <= 1 %
+    (measured 25.97 -> 25.96 MPa, 0.04 %) and the stress at lateral strains of 2, 4 and 8 x
+    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 1.0 %); the peak agrees
+    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.1 %)
     to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
     lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
@@ -173,8 +173,8 @@ def test_implex_converges_as_its_step_is_halved():
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next
-    equilibrium (measured: two passages, 41 and 42 explicit steps), the damping's work is
-    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.23 %).
+    equilibrium (measured: one passage of 1661 explicit steps), the damping's work is
+    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.20 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
@@ -213,3 +213,23 @@ def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path, monkeypatch):
     assert b["jump_steps"] > a["jump_steps"] + 10
     s = json.loads((tmp_path / "b" / "summary.json").read_text())
     assert sum("of work in one step" in f for f in s["failures"]) > 0
+
+
+def test_implex_judges_a_step_past_the_peak_by_its_own_error():
+    """Past the peak (from the first 2 % drop below the largest load, as the scheme has it)
+    a step's length follows its own error: its out-of-balance less what a zero-length step
+    leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
+    before, and smaller on some steps after (measured here: 49 of the 312 steps after the
+    drop, by up to 1.06 % of the peak force)."""
+    from ldpm_implicit.solvers.driver import PathSettings
+
+    res, stress, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
+                                                    max_steps=5000))
+    own = np.array([r.step_error for r in res.records])
+    oob = np.array([r.out_of_balance for r in res.records])
+    passed = np.maximum.accumulate(stress) * 0.98 > stress
+    first = int(np.argmax(passed))
+    assert np.all(own[:first] == oob[:first])
+    post = slice(first + 1, None)
+    assert np.all(own[post] <= oob[post])
+    assert np.sum(own[post] < oob[post] - 1e-4) >= 10
