@@ -233,3 +233,30 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     post = slice(first + 1, None)
     assert np.all(own[post] <= oob[post])
     assert np.sum(own[post] < oob[post] - 1e-4) >= 10
+
+
+def test_chords_of_alternating_points():
+    """implex_law.chords (ImplexSettings.chord, off by default): the points whose last two
+    increments alternate, with the chord of the last increment clipped to [least, elastic]
+    stiffness; a point that kept its direction, a platen point, or one whose last increment
+    is ~0 (the elastic stiffness) are told apart."""
+    from types import SimpleNamespace
+
+    from ldpm_implicit.mechanics.facet_law import FacetParams
+    from ldpm_implicit.solvers.implex_law import chords
+
+    p = FacetParams()
+    system = SimpleNamespace(points=np.arange(5), model=SimpleNamespace(
+        params=p, platen_point=np.array([False, False, False, False, True])))
+    de_prev = np.array([[1e-4, 1e-4, 1e-4, 1e-4, 1e-4], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]])
+    de_last = np.array([[-1e-4, 1e-4, -1e-4, -1e-4, -1e-4], [0, 0, 0, 0, 0], [0, 0, 0, 0, 0]])
+    # point 0: an elastic reversal; 2: its stress did not move (an open gap); 3: it stiffened
+    # past E0 (clipped); 4: a platen point
+    ds_last = np.array([[-0.5 * p.E0 * 1e-4, 0.0, 0.0, -2 * p.E0 * 1e-4, -p.E0 * 1e-4],
+                        [0, 0, 0, 0, 0]])
+    alt, kN, kT = chords(system, de_last, de_prev, ds_last, min_stiffness=3e-4)
+    assert alt.tolist() == [True, False, True, True, False]
+    assert kN[0] == pytest.approx(0.5 * p.E0)
+    assert kN[2] == pytest.approx(3e-4 * p.E0)       # the least stiffness
+    assert kN[3] == pytest.approx(p.E0)               # clipped to the elastic one
+    assert np.allclose(kT, p.alpha * p.E0)           # no shear increment: elastic
