@@ -74,7 +74,7 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None)
         # (a paper squares specimen past the peak: 4753 steps at the shortest step, each
         # 1.00-1.03 % out of balance, two cells' residuals alternating in sign; with the
         # chord 0.14 % at the next step, 0.02 % after 5). Off by default: at the final
-        # drop the chords' soft points sent 10 of 29 study specimens through runs of
+        # drop the chords' soft points sent 9 of 29 study specimens through runs of
         # dynamic passages booking -2 to -12 % jump work (docs/solvers.md)
         alt, kN, kT = chord
         S[alt] = 0.0
