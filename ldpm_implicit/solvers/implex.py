@@ -40,7 +40,7 @@ from .energy import (
     snapshot_energy,
 )
 from .explicit_dynamics import relax
-from .implex_law import chords, correct, extrapolated, linear_step
+from .implex_law import chords, correct, extrapolated, linear_step, out_of_balance
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
 
@@ -172,15 +172,15 @@ class ImplexScheme:
         last_err = np.inf
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
                  if ix.chord else None)
+        r_n = self.f_n[free] - lam * fh           # the last step's out-of-balance
+        carry = (1 - ix.feedback) * r_n if ix.feedback < 1 else None
         while True:
             # after a marked step the last increment is no guide: no extrapolation
             r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
                  else 0.0)
-            carry = ((1 - ix.feedback) * (self.f_n[free] - lam * fh) if ix.feedback < 1
-                     else None)
-            q_new, lam_new, f_new, res, err, Dq, r0 = linear_step(
+            q_new, lam_new, f_new, res, err, Dq, zero = linear_step(
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
-                c, scale, floor, carry, ix.min_stiffness, zero=self.passed_peak, chord=chord)
+                c, scale, floor, carry, ix.min_stiffness, chord=chord)
             self.factorizations += 1
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
@@ -193,10 +193,10 @@ class ImplexScheme:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
-                              ix.min_stiffness, zero=self.passed_peak, chord=chord)
+                              ix.min_stiffness, chord=chord)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
-                q_new, lam_new, f_new, res, err, Dq, r0 = alt
+                q_new, lam_new, f_new, res, err, Dq, zero = alt
         # after one marked step, where the law's jumps leave errors that no iteration
         # removes, corrections are skipped unless the step is over `diverged` (measured on a
         # paper circles specimen: to 20 % post-peak 4030 factorizations against 7616, the
@@ -211,7 +211,7 @@ class ImplexScheme:
                                                           err, c, ix, scale, floor, chord)
             self.factorizations += n
             self.corrections += n
-            r0 = None                     # the corrections' error is all the step's
+            zero = None                   # the corrections' error is all the step's
         passage = None
         # a step over `diverged` has no equilibrium near it; so, optionally, has the
         # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
@@ -250,8 +250,7 @@ class ImplexScheme:
                 self.damping_work += passage.damping_work
                 q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
                 res = SimpleNamespace(state=passage.state)
-                err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(
-                    scale, abs(lam_new), floor)
+                err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
                 self.evaluations += passage.steps
         if not np.isfinite(err) or err > ix.diverged:
             # no balance to mark any more, and no passage to it: stop, keep what is sound
@@ -262,18 +261,22 @@ class ImplexScheme:
                 + (" and a dynamic passage" if passage is not None else "")
                 + ": the path diverged (incomplete)")
         own = err
-        if r0 is not None and passage is None:
-            # the step's own error: where a step of zero length leaves the last
-            # out-of-balance as it was (within 20 %), the step's matrix cannot move it (a
-            # cell its open or sliding facets do not hold, pushed by a force they do not
-            # answer), and what the zero-length step leaves there is not the step's
-            # length's (measured on a paper ellipses_3 specimen's plateau: 0.23 % at 0.05 to
-            # 16 x the step, over the target, which held the step there for 6469 steps)
-            r_n = self.f_n[free] - lam * fh
+        if self.passed_peak and zero is not None and passage is None:
+            # the step's own error: where a step of zero length (the same solve at tau = 0:
+            # one more law evaluation, no factorization) leaves the last out-of-balance as
+            # it was (within 20 %), the step's matrix cannot move it (a cell its open or
+            # sliding facets do not hold, pushed by a force they do not answer), and what
+            # the zero-length step leaves there is not the step's length's (measured on a
+            # paper ellipses_3 specimen's plateau: 0.23 % at 0.05 to 16 x the step, over
+            # the target, which held the step there for 6469 steps)
+            dq0, dl0 = zero
+            q0 = q.copy()
+            q0[free] += dq0
+            r0 = respond(system, q0, "none")[0][free] - (lam + dl0) * fh
             r_new = f_new[free] - lam_new * fh
-            stuck = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
-            own = min(err, float(np.max(np.abs(np.where(stuck, r_new - r0, r_new))))
-                      / max(scale, abs(lam_new), floor))
+            unmoved = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
+            own = min(err, out_of_balance(np.where(unmoved, r_new - r0, r_new), lam_new,
+                                          scale, floor))
         return _Step(q_new, lam_new, f_new, res, err, Dq, passage, own)
 
     # ---- book the step: energies, the marks, the history

@@ -123,13 +123,18 @@ def chords(system: System, de_last, de_prev, ds_last, min_stiffness: float = 0.0
             np.clip(kT, lo * p.alpha * p.E0, p.alpha * p.E0))
 
 
+def out_of_balance(residual: np.ndarray, lam: float, scale: float, floor: float) -> float:
+    """||residual||_inf (N/mm, the free DOFs' f_int - lambda f_hat) over the largest platen
+    force so far (``scale``), the current one, or ``floor``: a step's error."""
+    return float(np.max(np.abs(residual), initial=0.0)) / max(scale, abs(lam), floor)
+
+
 def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
-                 min_stiffness: float = 0.0, zero: bool = False, chord=None):
+                 min_stiffness: float = 0.0, chord=None):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
-    (q, lam, f_int, response, out-of-balance / scale, Dq, R0). zero: R0 is the free DOFs'
-    out-of-balance f_int - lambda f_hat (N/mm) the same solve leaves at tau = 0 (one more
-    law evaluation, no factorization), else None. chord: as linear_law's."""
+    (q, lam, f_int, response, out-of-balance / scale, Dq, (Dq0, Dl0)); Dq0, Dl0: the
+    solution of the same solve at tau = 0 (a zero-length step). chord: as linear_law's."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
@@ -150,14 +155,9 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     q_new[free] += Dq
     f_new, res = respond(system, q_new, "none")
     lam_new = lam + Dl
-    err = float(np.max(np.abs(f_new[free] - lam_new * fh))) / max(scale, abs(lam_new), floor)
-    r0 = None
-    if zero:
-        l0 = -float(c @ a0) / cb
-        q0 = q.copy()
-        q0[free] += a0 + l0 * b
-        r0 = respond(system, q0, "none")[0][free] - (lam + l0) * fh
-    return q_new, lam_new, f_new, res, err, Dq, r0
+    err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
+    l0 = -float(c @ a0) / cb
+    return q_new, lam_new, f_new, res, err, Dq, (a0 + l0 * b, l0)
 
 
 def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor,
@@ -181,7 +181,7 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
         q[free] += da + dl * db
         lam = lam + dl
         f, res = respond(system, q, "none")
-        err = float(np.max(np.abs(f[free] - lam * fh))) / max(scale, abs(lam), floor)
+        err = out_of_balance(f[free] - lam * fh, lam, scale, floor)
         if not np.isfinite(err):
             break
         if err < best[4]:
