@@ -15,7 +15,7 @@ import numpy as np
 
 from .config import Case
 from .errors import CaseError
-from .io.files import write_json
+from .io.files import BackgroundWrites, write_json
 from .io.progress import Progress
 from .io.run_dir import CurveWriter, RunDir, cached_summary
 from .io.run_outputs import finish_outputs, snapshot_due, whole_state
@@ -289,6 +289,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     signals = _Signals()
 
     blocks = polygon_blocks(lattice) if writes else None     # the cells, drawn once
+    frames = BackgroundWrites()
 
     def on_step(rec, q, state):
         ratio = rec.force / max(peak_of(), rec.force, 1e-300)
@@ -309,8 +310,10 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
             snap["peak"] = (rec.force, rec.step, fields["crack_opening"] if writes else None)
         if due and writes:                        # a time series for ParaView
             name = f"step_{rec.step:05d}"
-            write_facet_fields_vtu(series / f"{name}_facets.vtu", lattice, fields)
-            write_displacements_vtu(series / f"{name}_cells.vtu", lattice, q, blocks)
+            frames.submit(write_facet_fields_vtu, series / f"{name}_facets.vtu", lattice,
+                          {k: np.array(v) for k, v in fields.items()})
+            frames.submit(write_displacements_vtu, series / f"{name}_cells.vtu", lattice,
+                          q.copy(), blocks)
             book["entries"].append((rec.displacement / lattice.height,
                                     f"series/{name}_facets.vtu"))
 
@@ -321,6 +324,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
 
     def save(loop: dict) -> None:
         n = len(loop["records"])
+        frames.wait()           # a checkpoint lists only frames that are on disk
         rd.save_checkpoint({"loop": loop, "loop_step": n, "rows": curve.rows[:n + 1],
                             "book": book, "status": "running"})
         last["saved"], last["time"] = loop, time.perf_counter()
@@ -358,6 +362,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         status, error = "failed", f"solver error: {exc}"
     finally:
         bar.close()
+        frames.close()
     if res is not None and not res.complete:
         status = "stopped" if res.stop_reason.startswith("wall-time") else "failed"
     rows = curve.rows if writes else []

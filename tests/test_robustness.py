@@ -368,3 +368,20 @@ def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):
     assert main(["run", str(case), "-o", str(out), "-q", "--resume"]) == 3
     assert (out / "curve.csv").read_bytes() == curve
     assert _strict_json(out / "summary.json")["steps"] == 4
+
+
+def test_background_writes_are_on_disk_after_wait_and_say_their_errors(tmp_path):
+    """The ParaView frames are written on a worker thread: after ``wait`` every queued file
+    is whole on disk, and a write that failed raises there (never lost silently)."""
+    from ldpm_implicit.io.files import BackgroundWrites, write_text
+
+    writes = BackgroundWrites(depth=2)
+    for k in range(20):
+        writes.submit(write_text, tmp_path / f"frame_{k}.txt", str(k) * 100_000)
+    writes.wait()
+    assert all((tmp_path / f"frame_{k}.txt").read_text() == str(k) * 100_000
+               for k in range(20))
+    writes.submit(write_text, tmp_path / "no_such_dir" / "frame.txt", "x")
+    with pytest.raises(OSError):
+        writes.wait()
+    writes.close()

@@ -79,3 +79,35 @@ def output_dir(path: str | Path) -> Path:
     if not os.access(path, os.W_OK | os.X_OK):
         raise CaseError(f"{path}: output directory is not writable")
     return path
+
+
+class BackgroundWrites:
+    """Files written on one worker thread while the run goes on (a ParaView frame spends
+    most of its time in zlib, which releases the GIL: a paper specimen's ~100 frame pairs
+    took 2.9 s of its 19 s run in the main thread). ``submit`` queues a call, at most
+    ``depth`` pending (then it waits for the oldest); ``wait`` returns once every queued
+    write is on disk and raises the first one's error, if any; ``close`` waits and ends the
+    thread."""
+
+    def __init__(self, depth: int = 4):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="ldpm-writes")
+        self._pending: list = []
+        self._depth = depth
+
+    def submit(self, fn: Callable, *args) -> None:
+        self._pending.append(self._pool.submit(fn, *args))
+        while len(self._pending) > self._depth:
+            self._pending.pop(0).result()
+
+    def wait(self) -> None:
+        pending, self._pending = self._pending, []
+        for fut in pending:
+            fut.result()
+
+    def close(self) -> None:
+        try:
+            self.wait()
+        finally:
+            self._pool.shutdown(wait=True)
