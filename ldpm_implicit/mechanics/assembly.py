@@ -97,6 +97,14 @@ class Assembler:
     def n_free(self) -> int:
         return len(self.free)
 
+    def strains(self, q: np.ndarray):
+        """(eps_N, eps_T, eps_V) at this rank's points: Kinematics.strains(q, points), the
+        same numbers, from the operators gathered once (gathering them at every call took a
+        third of its time; it runs a few times a step)."""
+        qe = q[self._dofs]
+        B = self._B
+        return (B[:, 0] * qe).sum(1), (B[:, 1] * qe).sum(1), (self._G * qe).sum(1)
+
     # ------------------------------------------------------------------ force
     def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray,
                        sigma_V: np.ndarray | None = None) -> np.ndarray:

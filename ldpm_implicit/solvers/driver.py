@@ -179,7 +179,7 @@ def _first_event(system: System, dq_unit, free, n_dofs) -> float:
     model = system.model
     q = np.zeros(n_dofs)
     q[free] = dq_unit
-    eN, eT, eV = model.kin.strains(q, system.points)
+    eN, eT, eV = system.assembler.strains(q)
     p = model.params
     pts = system.points
     const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])

@@ -96,8 +96,8 @@ def account_path(energy: Energy, system: System, result, q, lam, f_hat,
     model, pts = system.model, system.points
     dq = result.q - q
     energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
-    e0 = model.kin.strains(q, pts)
-    e1 = model.kin.strains(result.q, pts)
+    e0 = system.assembler.strains(q)
+    e1 = system.assembler.strains(result.q)
     state = system.state
     w = model.kin.weight[pts]
     work = np.zeros(len(pts))

@@ -150,7 +150,7 @@ class ImplexScheme:
         self.floor = 1e-3 * model.params.sigma_t * width
         self.energy = Energy(npts)
         self.records, self.failures = [], []
-        self.eps_n = model.kin.strains(self.q, system.points)
+        self.eps_n = asm.strains(self.q)
         self.de_last = self.de_prev = np.zeros((3, npts))
         self.ds_last = np.zeros((2, npts))   # the last step's stress increments (MPa)
         self.tau_last = 0.0           # the last step's increment of the current control
@@ -232,7 +232,7 @@ class ImplexScheme:
             # at that fixed platen to the next equilibrium (explicit_dynamics.relax), the
             # step's work booked along the law and the damping's in viscous_work
             dq = q_new - q
-            de = np.abs(np.array(model.kin.strains(dq, system.points)[:2]))
+            de = np.abs(np.array(asm.strains(dq)[:2]))
             alpha = min(1.0, ix.passage_strain * p.sigma_t / p.E0 / max(
                 -asm.sum_over_ranks(-float(de.max(initial=0.0)), op="min"), 1e-300))
             q_new = q + alpha * dq
@@ -323,7 +323,7 @@ class ImplexScheme:
             self.jump_work += energy.external - energy.internal - before
         self.trusted = not jump
         self.over_run = self.over_run + 1 if err > ix.tolerance and passage is None else 0
-        eps_new = model.kin.strains(s.q, system.points)
+        eps_new = asm.strains(s.q)
         new = s.res.state
         self.ds_last = np.array([new.sigma_N - system.state.sigma_N,
                                  new.sigma_T - system.state.sigma_T])

@@ -62,8 +62,8 @@ def respond(system: System, q: np.ndarray, tangent: str = "consistent",
     viscosity c > 0 adds a facet stress c C (e - e_n), C = diag(E0, alpha E0), e_n the
     committed strains, to the force and c C to the tangent, not to the response: the
     pseudo-time damping of the relaxation steps (driver.py)."""
-    kin, pts = system.model.kin, system.points
-    strains = kin.strains(q, pts)
+    pts = system.points
+    strains = system.assembler.strains(q)
     history = system.held if frozen_history and system.held is not None else system.state
     res = evaluate(system.model, strains, history, pts, tangent, frozen_history)
     sN, sT, D = res.sigma_N, res.sigma_T, res.tangent
