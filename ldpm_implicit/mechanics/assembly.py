@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .kinematics import Kinematics
+from .kinematics import Kinematics, point_strains
 
 
 def _petsc():
@@ -101,9 +101,7 @@ class Assembler:
         """(eps_N, eps_T, eps_V) at this rank's points: Kinematics.strains(q, points), the
         same numbers, from the operators gathered once (gathering them at every call took a
         third of its time; it runs a few times a step)."""
-        qe = q[self._dofs]
-        B = self._B
-        return (B[:, 0] * qe).sum(1), (B[:, 1] * qe).sum(1), (self._G * qe).sum(1)
+        return point_strains(self._B, self._G, self._dofs, q)
 
     # ------------------------------------------------------------------ force
     def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray,

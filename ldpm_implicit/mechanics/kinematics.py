@@ -53,10 +53,14 @@ class Kinematics:
     def strains(self, q: np.ndarray, points: np.ndarray | None = None):
         """(eps_N, eps_T, eps_V) at the computational points (all, or ``points``)."""
         p = slice(None) if points is None else points
-        qe = q[self.dofs[p]]
-        B = self.B[p]
-        eps_v = (self.G[self.point_facet[p]] * qe).sum(1)
-        return (B[:, 0] * qe).sum(1), (B[:, 1] * qe).sum(1), eps_v
+        return point_strains(self.B[p], self.G[self.point_facet[p]], self.dofs[p], q)
+
+
+def point_strains(B: np.ndarray, G: np.ndarray, dofs: np.ndarray, q: np.ndarray):
+    """(eps_N, eps_T, eps_V) at points with operators B (p, 2, 6), G (p, 6) (each point's
+    facet's row) and DOFs (p, 6), for the displacements q."""
+    qe = q[dofs]
+    return (B[:, 0] * qe).sum(1), (B[:, 1] * qe).sum(1), (G * qe).sum(1)
 
 
 def body_index(lattice: Lattice, cells: np.ndarray) -> np.ndarray:

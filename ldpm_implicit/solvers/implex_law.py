@@ -170,8 +170,7 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
     best = (q, lam, f, res, err)
     n = 0
     for _ in range(ix.corrections):
-        _, S = linear_law(system, asm.strains(q),
-                          ix.min_stiffness, chord)
+        _, S = linear_law(system, asm.strains(q), ix.min_stiffness, chord)
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])
