@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 216 for 79 steps; a median of 2.29 a step on the paper specimens)
+    # over 0.3 % (measured 222 for 79 steps; a median of 2.70 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -140,9 +140,9 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 333 -> 453 steps) moves the peak by <= 1 %
+    error target (the step length, about halved: 304 -> 454 steps) moves the peak by <= 1 %
     (measured 25.97 -> 25.96 MPa, 0.04 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 1.0 %); the peak agrees
+    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 1.9 %); the peak agrees
     with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.1 %)
     to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
@@ -173,8 +173,8 @@ def test_implex_converges_as_its_step_is_halved():
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next
-    equilibrium (measured: one passage of 1661 explicit steps), the damping's work is
-    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.20 %).
+    equilibrium (measured: one passage of 60 explicit steps, at step 726), the damping's work is
+    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.28 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
@@ -219,8 +219,8 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     """Past the peak (from the first 2 % drop below the largest load, as the scheme has it)
     a step's length follows its own error: its out-of-balance less what a zero-length step
     leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
-    before, and smaller on some steps after (measured here: 49 of the 312 steps after the
-    drop, by up to 1.06 % of the peak force)."""
+    before, and smaller on some steps after (measured here: 50 of the 283 steps after the
+    drop, by up to 1.04 % of the peak force)."""
     from ldpm_implicit.solvers.driver import PathSettings
 
     res, stress, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
@@ -260,3 +260,53 @@ def test_chords_of_alternating_points():
     assert kN[2] == pytest.approx(3e-4 * p.E0)       # the least stiffness
     assert kN[3] == pytest.approx(p.E0)               # clipped to the elastic one
     assert np.allclose(kT, p.alpha * p.E0)           # no shear increment: elastic
+
+
+def test_a_step_kept_by_its_corrections_lets_the_next_grow():
+    """Past the peak an error between the target and the tolerance holds the next step; a
+    step its corrections kept at its length (their error stops just under the target) grows
+    the next by ``grow_corrected``; the cap still holds."""
+    from types import SimpleNamespace
+
+    from ldpm_implicit.solvers.implex import ImplexScheme, ImplexSettings
+
+    ix = ImplexSettings()
+
+    def next_tau(corrected: bool, err: float, tau: float = 1.0) -> float:
+        scheme = SimpleNamespace(ix=ix, tau=tau, min_tau=0.05, passed_peak=True, step=10,
+                                 peak=1.0, lam=0.5, c=np.ones(2), Dq=np.full(2, 0.5),
+                                 first=1.0, corrected=corrected)
+        ImplexScheme.next_length(scheme, SimpleNamespace(out_of_balance=err,
+                                                         step_error=err))
+        return scheme.tau
+
+    assert next_tau(False, 0.005) == 1.0
+    assert next_tau(True, 0.005) == pytest.approx(ix.grow_corrected)
+    # within the target it grows by its error, at least by grow_corrected if corrected
+    assert next_tau(True, 0.0019) == pytest.approx(ix.grow_corrected)
+    assert next_tau(True, 0.0019, tau=ix.max_growth) == ix.max_growth
+
+
+def test_corrections_first_keep_steps_in_balance_past_the_peak():
+    """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
+    corrections (measured: 5 of the 225 steps past the peak; 825 factorizations in all,
+    940 with the rule off) are all past the peak below 0.9 x it, unmarked and within the
+    tolerance; with the rule off there are none."""
+    from ldpm_implicit.solvers.driver import PathSettings
+    from ldpm_implicit.solvers.implex import ImplexSettings
+
+    runs = {}
+    for first in (0.9, 0.0):
+        res, stress, _ = _follow(SPECIMEN, PathSettings(
+            control="indirect", scheme="implex", max_steps=5000,
+            implex=ImplexSettings(corrections_first=first)))
+        assert "post-peak target" in res.stop_reason, res.stop_reason
+        runs[first] = (res, stress)
+    res, stress = runs[0.9]
+    kept = np.array([r.corrected for r in res.records])
+    assert kept.sum() >= 3
+    running = np.maximum.accumulate(stress)
+    assert np.all(stress[kept] < 0.9 * running[kept])
+    assert np.all(np.array([r.out_of_balance for r in res.records])[kept] <= 0.01)
+    assert not any(r.jump for r, k in zip(res.records, kept) if k)
+    assert not any(r.corrected for r in runs[0.0][0].records)

@@ -96,6 +96,7 @@ class StepRecord:
     jump_work: float = 0.0  # out-of-balance work of the marked steps so far (IMPL-EX)
     step_error: float = float("nan")  # IMPL-EX: the step's own error, what its length is
     #                                   judged by past the peak (implex.ImplexScheme)
+    corrected: bool = False  # IMPL-EX: kept at its full length by its corrections
 
     @property
     def dissipated(self) -> float:

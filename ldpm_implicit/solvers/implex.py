@@ -12,11 +12,15 @@ constraint met exactly (R_n: the last step's out-of-balance of the full law).
 
 After the solve the full law is evaluated from the committed state and committed. Its
 out-of-balance ||f_int - lambda f_hat||_inf over the free DOFs, relative to the largest load
-so far, is the step's error: over ``tolerance`` the step is shortened while that helps (to
-``min_step`` x the control's first step) and tried once without extrapolation; over
-``correct_above`` a few secant iterations on the full law follow; a step still over the
-tolerance, or whose out-of-balance did more than ``energy_tolerance`` of the external work,
-is accepted *marked* (``jump``) with its work booked as ``jump_work``, never silently.
+so far, is the step's error. Past the peak and below ``corrections_first`` x it, a step over
+``tolerance`` first takes a few secant iterations on the full law at its full length and is
+kept if they bring it within (the next step then grows by ``grow_corrected``). Otherwise
+the step is shortened while that helps (to ``min_step`` x the control's first step) and
+tried once without extrapolation; over ``correct_above`` the secant iterations follow; a
+step still over the tolerance, or whose out-of-balance did more than ``energy_tolerance`` of
+the external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``,
+never silently. From the ``chord_after``-th marked step in a row past the peak, the points
+whose last two increments alternate answer with the chord of their last increment.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
@@ -48,7 +52,7 @@ from .stepping import SchemeStop, restore, run_steps
 IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
                "de_prev", "ds_last", "tau_last", "tau", "c", "peak", "passed_peak",
                "factorizations", "corrections", "trusted", "jump_work", "step", "gauge",
-               "damping_work", "evaluations", "over_run", "state")
+               "damping_work", "evaluations", "over_run", "corrected", "state")
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,13 @@ class ImplexSettings:
     chord: bool = False              # points whose last two increments alternate answer
     #                                  with the chord of their last increment (off:
     #                                  docs/solvers.md, "Chords for alternating points")
+    chord_after: int = 3             # > 0: ... past the peak, on a step after this many
+    #                                  marked in a row (0: off)
+    corrections_first: float = 0.9   # past the peak and below this x it, a step over the
+    #                                  tolerance takes its corrections before any shortening
+    #                                  and is kept at its length if they bring it within
+    #                                  (0: off)
+    grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
 
 
 def implex_path(system: System, settings, height: float, width: float,
@@ -160,6 +171,7 @@ class ImplexScheme:
         self.jump_work = self.damping_work = 0.0
         self.evaluations = self.over_run = 0
         self.step = 0
+        self.corrected = False        # the last step was kept by its early corrections
 
     # ---- predict and solve; accept, shorten or take a passage
     def attempt(self) -> _Step:
@@ -170,10 +182,18 @@ class ImplexScheme:
         scale = max(self.peak, floor)
         min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
         last_err = np.inf
+        # inside a run of marked steps past the peak the alternating points answer with
+        # their chords: such runs are two-step cycles of points switching branch (without
+        # it, with the corrections first, two paper specimens booked -56 % and -17 % of
+        # their external work as jump work in runs of 3345 and 4253 marked steps)
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
-                 if ix.chord else None)
+                 if ix.chord or (ix.chord_after > 0 and self.passed_peak
+                                and self.over_run >= ix.chord_after)
+                 else None)
         r_n = self.f_n[free] - lam * fh           # the last step's out-of-balance
         carry = (1 - ix.feedback) * r_n if ix.feedback < 1 else None
+        early = None
+        self.corrected = False
         while True:
             # after a marked step the last increment is no guide: no extrapolation
             r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
@@ -182,6 +202,23 @@ class ImplexScheme:
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
                 c, scale, floor, carry, ix.min_stiffness, chord=chord)
             self.factorizations += 1
+            # past the peak the error of a plateau step hardly depends on its length (a
+            # paper circles specimen at 0.48 x peak: 1.0-1.6 % for 0.25-16 x the step,
+            # 0.08 % after three corrections at any of them), so its corrections come
+            # before any shortening: a long step and a few corrections cost less than many
+            # short ones (docs/solvers.md, "Corrections first")
+            if (early is None and err > ix.tolerance and np.isfinite(err) and self.passed_peak
+                    and lam < ix.corrections_first * self.peak
+                    and (self.trusted or self.over_run >= 2)):
+                early = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale, floor,
+                                chord)
+                self.factorizations += early[-1]
+                self.corrections += early[-1]
+                if early[4] <= ix.tolerance:
+                    q_new, lam_new, f_new, res, err = early[:5]
+                    zero = None
+                    self.corrected = True
+                    break
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
                     or err > 0.8 * last_err):
                 break      # in tolerance, at the shortest step, or shortening did not help
@@ -202,7 +239,7 @@ class ImplexScheme:
         # paper circles specimen: to 20 % post-peak 4030 factorizations against 7616, the
         # same peak); after two or more in a row they are not (skipped there too, a paper
         # ellipses_2 specimen sat in a 2-4 step cycle of 1.6-2.0 % for 4000 steps)
-        if (err > ix.correct_above and np.isfinite(err)
+        if (err > ix.correct_above and np.isfinite(err) and zero is not None
                 and (self.trusted or self.over_run >= 2 or ix.correct_after_jump
                      or err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
@@ -343,6 +380,7 @@ class ImplexScheme:
                          self.damping_work)
         rec.out_of_balance = err
         rec.step_error = s.own
+        rec.corrected = self.corrected
         rec.jump_work = self.jump_work
         return rec
 
@@ -380,6 +418,11 @@ class ImplexScheme:
                 # errors no step removes, it holds (halving: 4766 steps against 1609 to 20 %
                 # post-peak on a paper circles specimen)
                 factor = 1.0 if err <= ix.tolerance or self.passed_peak else 0.5
+            if self.corrected and err <= ix.tolerance:
+                # the corrections stop at the target, so the error of a step they kept sits
+                # just under it and would hold the step: it grows (the plateau steps of the
+                # paper study stayed at 0.7-2.2 x the first step without this)
+                factor = max(factor, ix.grow_corrected)
             self.tau = min(max(tau * factor, min_tau), ix.max_growth * self.first)
         # nothing to extrapolate from a step that went back
         self.tau_last = max(self.tau_last, 0.0)
