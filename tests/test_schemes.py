@@ -140,9 +140,9 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 304 -> 454 steps) moves the peak by <= 1 %
+    error target (the step length, about halved: 308 -> 452 steps) moves the peak by <= 1 %
     (measured 25.97 -> 25.96 MPa, 0.04 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 1.9 %); the peak agrees
+    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 2.1 %); the peak agrees
     with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.1 %)
     to 1 %.
     (Smaller specimens can leave the softening branch for a frictional plateau at some step
@@ -173,7 +173,7 @@ def test_implex_converges_as_its_step_is_halved():
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next
-    equilibrium (measured: one passage of 60 explicit steps, at step 726), the damping's work is
+    equilibrium (measured: one passage of 44 explicit steps, at step 571), the damping's work is
     booked, and the run reaches 20 % post-peak with its energy closed (measured +0.28 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
@@ -219,7 +219,7 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     """Past the peak (from the first 2 % drop below the largest load, as the scheme has it)
     a step's length follows its own error: its out-of-balance less what a zero-length step
     leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
-    before, and smaller on some steps after (measured here: 50 of the 283 steps after the
+    before, and smaller on some steps after (measured here: 49 of the 287 steps after the
     drop, by up to 1.04 % of the peak force)."""
     from ldpm_implicit.solvers.driver import PathSettings
 
@@ -289,24 +289,24 @@ def test_a_step_kept_by_its_corrections_lets_the_next_grow():
 
 def test_corrections_first_keep_steps_in_balance_past_the_peak():
     """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
-    corrections (measured: 5 of the 225 steps past the peak; 825 factorizations in all,
-    940 with the rule off) are all past the peak below 0.9 x it, unmarked and within the
+    corrections (measured: 6 of the 228 steps past the peak; 841 factorizations in all,
+    937 with the rule off) are all past the peak below 0.9 x it, unmarked and within the
     tolerance; with the rule off there are none."""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
 
     runs = {}
-    for first in (0.9, 0.0):
+    for first in (True, False):
         res, stress, _ = _follow(SPECIMEN, PathSettings(
             control="indirect", scheme="implex", max_steps=5000,
             implex=ImplexSettings(corrections_first=first)))
         assert "post-peak target" in res.stop_reason, res.stop_reason
         runs[first] = (res, stress)
-    res, stress = runs[0.9]
+    res, stress = runs[True]
     kept = np.array([r.corrected for r in res.records])
     assert kept.sum() >= 3
     running = np.maximum.accumulate(stress)
     assert np.all(stress[kept] < 0.9 * running[kept])
     assert np.all(np.array([r.out_of_balance for r in res.records])[kept] <= 0.01)
     assert not any(r.jump for r, k in zip(res.records, kept) if k)
-    assert not any(r.corrected for r in runs[0.0][0].records)
+    assert not any(r.corrected for r in runs[False][0].records)

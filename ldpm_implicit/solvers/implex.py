@@ -12,15 +12,17 @@ constraint met exactly (R_n: the last step's out-of-balance of the full law).
 
 After the solve the full law is evaluated from the committed state and committed. Its
 out-of-balance ||f_int - lambda f_hat||_inf over the free DOFs, relative to the largest load
-so far, is the step's error. Past the peak and below ``corrections_first`` x it, a step over
+so far, is the step's error. Past the peak and below ``softening_below`` x it, a step over
 ``tolerance`` first takes a few secant iterations on the full law at its full length and is
-kept if they bring it within (the next step then grows by ``grow_corrected``). Otherwise
+kept if they bring it within (``corrections_first``; the next step then grows by
+``grow_corrected``). Otherwise
 the step is shortened while that helps (to ``min_step`` x the control's first step) and
 tried once without extrapolation; over ``correct_above`` the secant iterations follow; a
 step still over the tolerance, or whose out-of-balance did more than ``energy_tolerance`` of
 the external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``,
-never silently. From the ``chord_after``-th marked step in a row past the peak, the points
-whose last two increments alternate answer with the chord of their last increment.
+never silently. From the ``chord_after``-th marked step in a row (past the peak, below
+``softening_below`` x it), the points whose last two increments alternate answer with the
+chord of their last increment.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
@@ -78,12 +80,12 @@ class ImplexSettings:
     chord: bool = False              # points whose last two increments alternate answer
     #                                  with the chord of their last increment (off:
     #                                  docs/solvers.md, "Chords for alternating points")
-    chord_after: int = 3             # > 0: ... past the peak, on a step after this many
-    #                                  marked in a row (0: off)
-    corrections_first: float = 0.9   # past the peak and below this x it, a step over the
-    #                                  tolerance takes its corrections before any shortening
-    #                                  and is kept at its length if they bring it within
-    #                                  (0: off)
+    softening_below: float = 0.9     # past the peak and below this x it (a 2 % drop can be
+    #                                  a dip before the peak), the next two rules act:
+    chord_after: int = 3             # > 0: ... on a step after this many marked in a row
+    corrections_first: bool = True   # a step over the tolerance takes its corrections before
+    #                                  any shortening, kept at its length if they bring it
+    #                                  within
     grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
 
 
@@ -186,8 +188,9 @@ class ImplexScheme:
         # their chords: such runs are two-step cycles of points switching branch (without
         # it, with the corrections first, two paper specimens booked -56 % and -17 % of
         # their external work as jump work in runs of 3345 and 4253 marked steps)
+        softening = self.passed_peak and lam < ix.softening_below * self.peak
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
-                 if ix.chord or (ix.chord_after > 0 and self.passed_peak
+                 if ix.chord or (ix.chord_after > 0 and softening
                                 and self.over_run >= ix.chord_after)
                  else None)
         r_n = self.f_n[free] - lam * fh           # the last step's out-of-balance
@@ -207,9 +210,8 @@ class ImplexScheme:
             # 0.08 % after three corrections at any of them), so its corrections come
             # before any shortening: a long step and a few corrections cost less than many
             # short ones (docs/solvers.md, "Corrections first")
-            if (early is None and err > ix.tolerance and np.isfinite(err) and self.passed_peak
-                    and lam < ix.corrections_first * self.peak
-                    and (self.trusted or self.over_run >= 2)):
+            if (early is None and ix.corrections_first and softening and err > ix.tolerance
+                    and np.isfinite(err) and (self.trusted or self.over_run >= 2)):
                 early = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale, floor,
                                 chord)
                 self.factorizations += early[-1]
