@@ -310,3 +310,35 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     assert np.all(np.array([r.out_of_balance for r in res.records])[kept] <= 0.01)
     assert not any(r.jump for r, k in zip(res.records, kept) if k)
     assert not any(r.corrected for r in runs[False][0].records)
+
+
+def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
+    """The 40 x 80 mm specimen to 20 % post-peak: the chords are computed for exactly the
+    steps that follow ``chord_after`` (3) steps in a row over the tolerance, past the peak and
+    below 0.9 x it (measured: 9 of 308 steps), and for none with chord_after = 0."""
+    import ldpm_implicit.solvers.implex as implex
+    from ldpm_implicit.solvers.driver import PathSettings
+
+    calls = []
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return chords(*args, **kwargs)
+
+    chords = implex.chords
+    monkeypatch.setattr(implex, "chords", counted)
+    res, _, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
+                                               max_steps=5000))
+    oob = np.array([r.out_of_balance for r in res.records])
+    load = np.array([r.force for r in res.records])
+    peak = np.maximum.accumulate(load)
+    passed = np.logical_or.accumulate(load < 0.98 * peak)
+    due, run = 0, 0
+    for k in range(1, len(load)):
+        run = run + 1 if oob[k - 1] > 0.01 else 0
+        due += bool(passed[k - 1] and load[k - 1] < 0.9 * peak[k - 1] and run >= 3)
+    assert due >= 3 and len(calls) == due
+    calls.clear()
+    _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex", max_steps=5000,
+                                   implex=implex.ImplexSettings(chord_after=0)))
+    assert not calls
