@@ -15,9 +15,8 @@ out-of-balance ||f_int - lambda f_hat||_inf over the free DOFs, relative to the 
 so far, is the step's error. Past the peak and below ``softening_below`` x it, a step over
 ``tolerance`` first takes a few secant iterations on the full law at its full length and is
 kept if they bring it within (``corrections_first``; the next step then grows by
-``grow_corrected``). Otherwise
-the step is shortened while that helps (to ``min_step`` x the control's first step) and
-tried once without extrapolation; over ``correct_above`` the secant iterations follow; a
+``grow_corrected``). Otherwise the step is shortened while that helps (to ``min_step`` x the
+control's first step) and tried once without extrapolation; over ``correct_above`` the secant iterations follow; a
 step still over the tolerance, or whose out-of-balance did more than ``energy_tolerance`` of
 the external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``,
 never silently. From the ``chord_after``-th marked step in a row (past the peak, below
@@ -423,7 +422,7 @@ class ImplexScheme:
             if self.corrected and err <= ix.tolerance:
                 # the corrections stop at the target, so the error of a step they kept sits
                 # just under it and would hold the step: it grows (the plateau steps of the
-                # paper study stayed at 0.7-2.2 x the first step without this)
+                # paper specimens stayed at a median 0.6-3 x the first step without this)
                 factor = max(factor, ix.grow_corrected)
             self.tau = min(max(tau * factor, min_tau), ix.max_growth * self.first)
         # nothing to extrapolate from a step that went back
