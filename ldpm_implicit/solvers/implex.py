@@ -18,10 +18,10 @@ kept if they bring it within (``corrections_first``; the next step then grows by
 ``grow_corrected``). Otherwise the step is shortened while that helps (to ``min_step`` x the
 control's first step) and tried once without extrapolation; over ``correct_above`` the
 secant iterations follow; a step still over the tolerance, or whose out-of-balance did more
-than ``energy_tolerance`` of the external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``,
-never silently. From the ``chord_after``-th marked step in a row (past the peak, below
-``softening_below`` x it), the points whose last two increments alternate answer with the
-chord of their last increment.
+than ``energy_tolerance`` of the external work, is accepted *marked* (``jump``) with its
+work booked as ``jump_work``, never silently. From the ``chord_after``-th marked step in a
+row (past the peak, below ``softening_below`` x it), the points whose last two increments
+alternate answer with the chord of their last increment.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
