@@ -194,7 +194,7 @@ class ImplexScheme:
                  else None)
         r_n = self.f_n[free] - lam * fh           # the last step's out-of-balance
         carry = (1 - ix.feedback) * r_n if ix.feedback < 1 else None
-        early = None
+        tried_first = False           # the corrections-first attempt (once a step)
         self.corrected = False
         while True:
             # after a marked step the last increment is no guide: no extrapolation
@@ -209,14 +209,15 @@ class ImplexScheme:
             # 0.08 % after three corrections at any of them), so its corrections come
             # before any shortening: a long step and a few corrections cost less than many
             # short ones (docs/solvers.md, "Corrections first")
-            if (early is None and ix.corrections_first and softening and err > ix.tolerance
+            if (not tried_first and ix.corrections_first and softening and err > ix.tolerance
                     and np.isfinite(err) and (self.trusted or self.over_run >= 2)):
-                early = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale, floor,
-                                chord)
-                self.factorizations += early[-1]
-                self.corrections += early[-1]
-                if early[4] <= ix.tolerance:
-                    q_new, lam_new, f_new, res, err = early[:5]
+                tried_first = True
+                *best, n = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale,
+                                   floor, chord)
+                self.factorizations += n
+                self.corrections += n
+                if best[4] <= ix.tolerance:
+                    q_new, lam_new, f_new, res, err = best
                     zero = None
                     self.corrected = True
                     break
