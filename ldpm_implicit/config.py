@@ -129,7 +129,8 @@ class SolverConfig:
     steps at a fixed platen displacement, reported as a jump) and relaxation_viscosity;
     scheme ("newton", or "implex": one linear solve per step, solvers/implex.py) with
     implex_tolerance (the out-of-balance force a step may leave unmarked, x the peak force)
-    and implex_target (the step length aims at this one), or "explicit_dynamics" (central
+    and implex_target (the step length aims at this one; implex_softening_target past the
+    peak, below 0.9 x it), or "explicit_dynamics" (central
     difference, solvers/explicit_dynamics.py) with damping (zeta at the first axial mode)
     and periods_per_permil (axial periods per 1e-3 of platen strain: the loading rate)."""
 
@@ -151,6 +152,7 @@ class SolverConfig:
     scheme: str = "newton"
     implex_tolerance: float = 0.01
     implex_target: float = 0.002
+    implex_softening_target: float = 0.008
     damping: float = 0.01
     periods_per_permil: float = 15.0
 
@@ -329,11 +331,14 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.choice("scheme", ("newton", "implex", "explicit_dynamics"), d.scheme),
         t.number("implex_tolerance", d.implex_tolerance, lo=0.0, hi=0.5, lo_open=True),
         t.number("implex_target", d.implex_target, lo=0.0, hi=0.5, lo_open=True),
+        t.number("implex_softening_target", d.implex_softening_target, lo=0.0, hi=0.5,
+                 lo_open=True),
         t.number("damping", d.damping, lo=0.0, hi=1.0),
         t.number("periods_per_permil", d.periods_per_permil, lo=1.0, hi=1e4))
-    if cfg.implex_target > cfg.implex_tolerance:
-        raise CaseError(f"[solver] implex_target = {cfg.implex_target}: must be <= "
-                        f"implex_tolerance = {cfg.implex_tolerance}")
+    for key in ("implex_target", "implex_softening_target"):
+        if getattr(cfg, key) > cfg.implex_tolerance:
+            raise CaseError(f"[solver] {key} = {getattr(cfg, key)}: must be <= "
+                            f"implex_tolerance = {cfg.implex_tolerance}")
     if cfg.scheme == "implex" and cfg.control not in ("displacement", "indirect"):
         raise CaseError(f"[solver] control = {cfg.control!r}: scheme = 'implex' needs "
                         "'displacement' or 'indirect'")

@@ -221,8 +221,9 @@ def path_settings(case: Case):
                         relaxation_viscosity=sc.relaxation_viscosity,
                         newton=NewtonSettings(newton=sc.newton, softening=sc.softening),
                         scheme=sc.scheme,
-                        implex=ImplexSettings(tolerance=sc.implex_tolerance,
-                                              target=sc.implex_target),
+                        implex=ImplexSettings(
+                            tolerance=sc.implex_tolerance, target=sc.implex_target,
+                            softening_target=sc.implex_softening_target),
                         dynamics=DynamicsSettings(damping=sc.damping,
                                                   periods_per_permil=sc.periods_per_permil))
 

@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 222 for 79 steps; a median of 2.70 a step on the paper specimens)
+    # over 0.3 % (measured 230 for 82 steps; a median of 3.6 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -75,7 +75,7 @@ def test_implex_balance_columns(implex):
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
               - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
-    # the out-of-balance work of a first-order scheme: measured 0.15 % here, up to 1.8 %
+    # the out-of-balance work of a first-order scheme: measured 0.14 % here, up to 1.8 %
     # on paper specimens (docs/results.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01
 
@@ -91,13 +91,14 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
 
 
 def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.64 (IMPL-EX) and 27.68 MPa (explicit dynamics): -0.14 %
+    # measured 27.72 (IMPL-EX) and 27.68 MPa (explicit dynamics): +0.16 %
     assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
 
 
 @pytest.mark.parametrize("text,field", [
     ('scheme = "implex"\ncontrol = "arc_length"\n', "[solver] control"),
     ('scheme = "implex"\nimplex_target = 0.05\n', "[solver] implex_target"),
+    ('scheme = "implex"\nimplex_softening_target = 0.02\n', "[solver] implex_softening_target"),
     ('scheme = "hht"\n', "[solver] scheme"),
     ('scheme = "explicit_dynamics"\ndamping = 2.0\n', "[solver] damping"),
 ])
@@ -140,31 +141,37 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    error target (the step length, about halved: 308 -> 452 steps) moves the peak by <= 1 %
-    (measured 25.97 -> 25.96 MPa, 0.04 %) and the stress at lateral strains of 2, 4 and 8 x
-    the one at the peak by <= 3 % of the peak (measured 0.3, 0.2, 2.1 %); the peak agrees
-    with explicit dynamics at a slow rate (60 axial periods per permil: 25.98 MPa, -0.1 %)
-    to 1 %.
-    (Smaller specimens can leave the softening branch for a frictional plateau at some step
-    lengths and not others: a bifurcation of the law's path, not a test of the step.)"""
+    step control (its targets and its longest step: 378 -> 693 steps, measured) moves the
+    peak by <= 1 % (measured 25.417 -> 25.423 MPa) and the stress at lateral strains of 2,
+    4 and 8 x the one at the peak by <= 3 % of the peak (measured 0.2, 0.1, 0.2 %); the peak
+    agrees with explicit dynamics at a slow rate (60 axial periods per permil) to 1 %.
+    A step control ten times looser (no corrections) fails it: peaks of 34.4 and 36.2 MPa.
+    (Seed 3. Seeds 1 and 2 of this size leave their softening branch at lateral strains
+    that scatter with any step setting, with no trend in the step: seed 1's stress at 8 x
+    spans 1.5-5.0 MPa over ten settings, seed 2's peak moves 1.5 % on halving the former
+    defaults; a bifurcation of the law's path, not a test of the step.)"""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.explicit_dynamics import DynamicsSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
 
+    specimen = {**SPECIMEN, "seed": 3}
+    ix = ImplexSettings()
     out = []
-    for target in (0.002, 0.001):
-        res, stress, lateral = _follow(SPECIMEN, PathSettings(
+    for halved in (1, 2):
+        res, stress, lateral = _follow(specimen, PathSettings(
             control="indirect", scheme="implex", max_steps=5000,
-            implex=ImplexSettings(target=target)))
+            implex=ImplexSettings(target=ix.target / halved,
+                                  softening_target=ix.softening_target / halved,
+                                  max_growth=ix.max_growth / halved)))
         assert "post-peak target" in res.stop_reason, res.stop_reason
         k = int(np.argmax(stress))
         at = [np.interp(m * lateral[k], lateral[k:], stress[k:]) for m in (2, 4, 8)]
         out.append((stress[k], np.array(at), len(stress)))
     (p1, a1, n1), (p2, a2, n2) = out
-    assert n2 > 1.3 * n1
+    assert n2 > 1.5 * n1
     assert abs(p2 / p1 - 1) <= 0.01
     assert np.all(np.abs(a2 - a1) <= 0.03 * p2)
-    ref, stress, _ = _follow(SPECIMEN, PathSettings(
+    ref, stress, _ = _follow(specimen, PathSettings(
         scheme="explicit_dynamics", stop_post_peak=0.9,
         dynamics=DynamicsSettings(periods_per_permil=60.0)))
     assert abs(p2 / stress.max() - 1) <= 0.01
@@ -173,8 +180,9 @@ def test_implex_converges_as_its_step_is_halved():
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next
-    equilibrium (measured: one passage of 44 explicit steps, at step 571), the damping's work is
-    booked, and the run reaches 20 % post-peak with its energy closed (measured +0.28 %).
+    equilibrium (measured: passages of 1-115 explicit steps at each of the last 20 steps,
+    769-788, the final drop), the damping's work is booked, and the run reaches 20 %
+    post-peak with its energy closed (measured +0.26 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
@@ -219,7 +227,7 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     """Past the peak (from the first 2 % drop below the largest load, as the scheme has it)
     a step's length follows its own error: its out-of-balance less what a zero-length step
     leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
-    before, and smaller on some steps after (measured here: 49 of the 287 steps after the
+    before, and smaller on some steps after (measured here: 22 of the 210 steps after the
     drop, by up to 1.04 % of the peak force)."""
     from ldpm_implicit.solvers.driver import PathSettings
 
@@ -262,36 +270,57 @@ def test_chords_of_alternating_points():
     assert np.allclose(kT, p.alpha * p.E0)           # no shear increment: elastic
 
 
-def test_a_step_kept_by_its_corrections_lets_the_next_grow():
-    """Past the peak an error between the target and the tolerance holds the next step; a
-    step its corrections kept at its length (their error stops just under the target) grows
-    the next by ``grow_corrected``; the cap still holds."""
+def _next_tau(corrected: bool, err: float, tau: float = 1.0, lam: float = 0.5) -> float:
+    """The step length IMPL-EX's step control gives after a step past the peak (1.0) at
+    ``lam`` with error ``err``, the step ``tau`` long."""
     from types import SimpleNamespace
 
     from ldpm_implicit.solvers.implex import ImplexScheme, ImplexSettings
 
+    scheme = SimpleNamespace(ix=ImplexSettings(), tau=tau, min_tau=0.05, passed_peak=True,
+                             step=10, peak=1.0, lam=lam, c=np.ones(2), Dq=np.full(2, 0.5),
+                             first=1.0, corrected=corrected)
+    ImplexScheme.next_length(scheme, SimpleNamespace(out_of_balance=err, step_error=err))
+    return scheme.tau
+
+
+def test_a_step_kept_by_its_corrections_lets_the_next_grow():
+    """Past the peak an error between the target and the tolerance holds the next step; a
+    step its corrections kept at its length grows the next by ``grow_corrected``; the cap
+    still holds."""
+    from ldpm_implicit.solvers.implex import ImplexSettings
+
     ix = ImplexSettings()
+    assert _next_tau(False, 0.009) == 1.0
+    assert _next_tau(True, 0.009) == pytest.approx(ix.grow_corrected)
+    # within the target, by its error, at least by grow_corrected if corrected
+    assert _next_tau(False, 0.0075) == 1.0
+    assert _next_tau(True, 0.0075) == pytest.approx(ix.grow_corrected)
+    assert _next_tau(True, 0.0075, tau=ix.max_growth) == ix.max_growth
 
-    def next_tau(corrected: bool, err: float, tau: float = 1.0) -> float:
-        scheme = SimpleNamespace(ix=ix, tau=tau, min_tau=0.05, passed_peak=True, step=10,
-                                 peak=1.0, lam=0.5, c=np.ones(2), Dq=np.full(2, 0.5),
-                                 first=1.0, corrected=corrected)
-        ImplexScheme.next_length(scheme, SimpleNamespace(out_of_balance=err,
-                                                         step_error=err))
-        return scheme.tau
 
-    assert next_tau(False, 0.005) == 1.0
-    assert next_tau(True, 0.005) == pytest.approx(ix.grow_corrected)
-    # within the target it grows by its error, at least by grow_corrected if corrected
-    assert next_tau(True, 0.0019) == pytest.approx(ix.grow_corrected)
-    assert next_tau(True, 0.0019, tau=ix.max_growth) == ix.max_growth
+def test_the_softening_branch_aims_at_its_own_target():
+    """Below 0.9 x the peak the step aims at ``softening_target`` (0.8 %): an error of 0.5 %
+    grows the next step by 0.9 sqrt(0.8 / 0.5); within 0.9 x the peak (a dip before it, or
+    the first drop) the same error, over ``target`` (0.2 %), holds it; over the tolerance
+    it holds too (past the peak)."""
+    from ldpm_implicit.solvers.implex import ImplexSettings
+
+    ix = ImplexSettings()
+    assert ix.target < 0.005 < ix.softening_target < ix.tolerance
+    assert _next_tau(False, 0.005) == pytest.approx(0.9 * np.sqrt(ix.softening_target / 0.005))
+    assert _next_tau(False, 0.005, lam=0.95) == 1.0
+    assert _next_tau(False, 0.02) == 1.0
+    # within the target both grow alike
+    assert _next_tau(False, 0.001, lam=0.95) == pytest.approx(0.9 * np.sqrt(2.0))
+    assert _next_tau(False, 0.001) == ix.grow
 
 
 def test_corrections_first_keep_steps_in_balance_past_the_peak():
     """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
-    corrections (measured: 6 of the 228 steps past the peak; 841 factorizations in all,
-    937 with the rule off) are all past the peak below 0.9 x it, unmarked and within the
-    tolerance; with the rule off there are none."""
+    corrections (measured: 6 of the 154 steps past the peak; 729 factorizations in all,
+    788 with the rule off) all started past the peak below 0.9 x it, are unmarked and
+    within the tolerance; with the rule off there are none."""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
 
@@ -305,8 +334,10 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     res, stress = runs[True]
     kept = np.array([r.corrected for r in res.records])
     assert kept.sum() >= 3
+    # each started (the load of the step before) below 0.9 x the peak so far
     running = np.maximum.accumulate(stress)
-    assert np.all(stress[kept] < 0.9 * running[kept])
+    start = np.flatnonzero(kept) - 1
+    assert np.all(stress[start] < 0.9 * running[start])
     assert np.all(np.array([r.out_of_balance for r in res.records])[kept] <= 0.01)
     assert not any(r.jump for r, k in zip(res.records, kept) if k)
     assert not any(r.corrected for r in runs[False][0].records)
@@ -315,7 +346,7 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
 def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
     """The 40 x 80 mm specimen to 20 % post-peak: the chords are computed for exactly the
     steps that follow ``chord_after`` (3) steps in a row over the tolerance, past the peak and
-    below 0.9 x it (measured: 9 of 308 steps), and for none with chord_after = 0."""
+    below 0.9 x it (measured: 11 of 231 steps), and for none with chord_after = 0."""
     import ldpm_implicit.solvers.implex as implex
     from ldpm_implicit.solvers.driver import PathSettings
 

@@ -12,16 +12,17 @@ constraint met exactly (R_n: the last step's out-of-balance of the full law).
 
 After the solve the full law is evaluated from the committed state and committed. Its
 out-of-balance ||f_int - lambda f_hat||_inf over the free DOFs, relative to the largest load
-so far, is the step's error. Past the peak and below ``softening_below`` x it, a step over
-``tolerance`` first takes a few secant iterations on the full law at its full length and is
-kept if they bring it within (``corrections_first``; the next step then grows by
-``grow_corrected``). Otherwise the step is shortened while that helps (to ``min_step`` x the
-control's first step) and tried once without extrapolation; over ``correct_above`` the
-secant iterations follow; a step still over the tolerance, or whose out-of-balance did more
-than ``energy_tolerance`` of the external work, is accepted *marked* (``jump``) with its
-work booked as ``jump_work``, never silently. From the ``chord_after``-th marked step in a
-row (past the peak, below ``softening_below`` x it), the points whose last two increments
-alternate answer with the chord of their last increment.
+so far, is the step's error; the step length aims at ``target`` (``softening_target`` past
+the peak and below ``softening_below`` x it). There a step over ``tolerance`` first takes a
+few secant iterations on the full law at its full length and is kept if they bring it within
+(``corrections_first``; the next step then grows by ``grow_corrected``). Otherwise the step
+is shortened while that helps (to ``min_step`` x the control's first step) and tried once
+without extrapolation; over ``correct_above`` the secant iterations follow; a step still
+over the tolerance, or whose out-of-balance did more than ``energy_tolerance`` of the
+external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``, never
+silently. From the ``chord_after``-th marked step in a row (past the peak, below
+``softening_below`` x it), the points whose last two increments alternate answer with the
+chord of their last increment.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
@@ -80,7 +81,8 @@ class ImplexSettings:
     #                                  with the chord of their last increment (off:
     #                                  docs/solvers.md, "Chords for alternating points")
     softening_below: float = 0.9     # past the peak and below this x it (a 2 % drop can be
-    #                                  a dip before the peak), the next two rules act:
+    #                                  a dip before the peak), the next three rules act:
+    softening_target: float = 0.008  # ... the step length aims at this out-of-balance
     chord_after: int = 3             # > 0: ... on a step after this many marked in a row
     corrections_first: bool = True   # a step over the tolerance takes its corrections before
     #                                  any shortening, kept at its length if they bring it
@@ -408,8 +410,15 @@ class ImplexScheme:
             # 0.9 sqrt(target / err) < 1 just below it held a paper circles specimen at the
             # shortest step for 1288 of its 6677 steps; before it, that rule biased a small
             # specimen's peak by +1.3 %)
-            if err <= ix.target:
-                factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(ix.target / err))
+            # on the softening branch the error a step's corrections leave hardly depends on
+            # its length (it comes from points switching branch, not from the linearisation),
+            # so the step aims at a looser target there: aiming at `target` held the steps
+            # short for no smaller error (docs/solvers.md, "A looser target on the softening
+            # branch")
+            softening = self.passed_peak and self.lam < ix.softening_below * self.peak
+            target = ix.softening_target if softening else ix.target
+            if err <= target:
+                factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(target / err))
                 if self.passed_peak:
                     factor = max(factor, 1.5 if tau < 4 * min_tau else 1.0)
             elif tau < 4 * min_tau:
