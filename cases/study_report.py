@@ -86,6 +86,13 @@ def main(out: Path) -> None:
                  ("ellipses_2", "rectangles_2"), ("ellipses_3", "rectangles_3")]
         print(f"- {label}: " + "; ".join(versus(runs, key, a, b) for a, b in pairs
                                        if a in runs and b in runs))
+    # a specimen that falls from 0.8 to 0.4 x its peak in one jump has a modulus orders of
+    # magnitude over the others' and sets its family's mean alone: the medians beside it
+    for key, label in (("post_peak_energy", "post-peak energy"),
+                       ("softening_modulus_lateral", "softening modulus")):
+        print(f"- {label}, medians: " + "; ".join(
+            f"{fam} {np.median([s[key] for s in ss if s.get(key) is not None]):.0f}"
+            for fam, ss in runs.items() if any(s.get(key) is not None for s in ss)))
     walls = [s["wall_time_s"] for ss in runs.values() for s in ss]
     print(f"\nwall time per specimen: {min(walls):.0f}–{max(walls):.0f} s "
           f"(median {np.median(walls):.0f} s), {len(walls)} specimens")
