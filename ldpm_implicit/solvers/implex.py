@@ -33,7 +33,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import SimpleNamespace
 
 import numpy as np
 
@@ -45,8 +44,8 @@ from .energy import (
     elastic_energy,
     snapshot_energy,
 )
-from .explicit_dynamics import relax
-from .implex_law import chords, correct, extrapolated, linear_step, out_of_balance
+from .implex_law import chords, correct, extrapolated, linear_step, own_error
+from .implex_passage import dynamic_passage
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
 
@@ -179,8 +178,8 @@ class ImplexScheme:
     # ---- predict and solve; accept, shorten or take a passage
     def attempt(self) -> _Step:
         system, ix, fh = self.system, self.ix, self.fh
-        model, asm = system.model, system.assembler
-        p, free = model.params, asm.free
+        asm = system.assembler
+        free = asm.free
         q, lam, tau, c, floor = self.q, self.lam, self.tau, self.c, self.floor
         scale = max(self.peak, floor)
         min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
@@ -265,34 +264,9 @@ class ImplexScheme:
         if (np.isfinite(err) and (err > ix.diverged or stuck) and self.masses is not None
                 and asm.size == 1):
             # (a fragment released: marking it and going on once ran a paper specimen's
-            # load to 3.4 x its peak). The cells start from the committed state moved a
-            # little along the failed step (the mechanism it found), the largest facet
-            # strain increment at most `passage_strain`: the failed step's own solution
-            # crushed facets (booked as -1278 x the external work of jump work on a paper
-            # specimen, and committed as compaction history). Then they move dynamically
-            # at that fixed platen to the next equilibrium (explicit_dynamics.relax), the
-            # step's work booked along the law and the damping's in viscous_work
-            dq = q_new - q
-            de = np.abs(np.array(asm.strains(dq)[:2]))
-            alpha = min(1.0, ix.passage_strain * p.sigma_t / p.E0 / max(
-                -asm.sum_over_ranks(-float(de.max(initial=0.0)), op="min"), 1e-300))
-            q_new = q + alpha * dq
-            f_new, res = respond(system, q_new, "none")
-            lam_new = float(f_new[free] @ fh) / float(fh @ fh)
-            energy = self.energy
-            before = energy.external - energy.internal
-            account_path(energy, system, Committed(q_new, lam_new, f_new, res.state), q,
-                         lam, model.load_direction)
-            self.jump_work += energy.external - energy.internal - before
-            system.state = res.state
-            passage = relax(system, q_new, f_new, self.masses, energy, scale, ix.target,
-                            self.height, density=self.settings.dynamics.density)
-            if passage.error <= ix.diverged:   # marked; the next steps correct the rest
-                self.damping_work += passage.damping_work
-                q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
-                res = SimpleNamespace(state=passage.state)
-                err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
-                self.evaluations += passage.steps
+            # load to 3.4 x its peak)
+            q_new, lam_new, f_new, res, err, passage = dynamic_passage(
+                self, q, lam, q_new, err, scale, floor)
         if not np.isfinite(err) or err > ix.diverged:
             # no balance to mark any more, and no passage to it: stop, keep what is sound
             raise SchemeStop(
@@ -303,21 +277,7 @@ class ImplexScheme:
                 + ": the path diverged (incomplete)")
         own = err
         if self.passed_peak and zero is not None and passage is None:
-            # the step's own error: where a step of zero length (the same solve at tau = 0:
-            # one more law evaluation, no factorization) leaves the last out-of-balance as
-            # it was (within 20 %), the step's matrix cannot move it (a cell its open or
-            # sliding facets do not hold, pushed by a force they do not answer), and what
-            # the zero-length step leaves there is not the step's length's (measured on a
-            # paper ellipses_3 specimen's plateau: 0.23 % at 0.05 to 16 x the step, over
-            # the target, which held the step there for 6469 steps)
-            dq0, dl0 = zero
-            q0 = q.copy()
-            q0[free] += dq0
-            r0 = respond(system, q0, "none")[0][free] - (lam + dl0) * fh
-            r_new = f_new[free] - lam_new * fh
-            unmoved = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
-            own = min(err, out_of_balance(np.where(unmoved, r_new - r0, r_new), lam_new,
-                                          scale, floor))
+            own = min(err, own_error(system, q, lam, zero, r_n, f_new, lam_new, scale, floor))
         return _Step(q_new, lam_new, f_new, res, err, Dq, passage, own)
 
     # ---- book the step: energies, the marks, the history
