@@ -86,8 +86,9 @@ def main(out: Path) -> None:
                  ("ellipses_2", "rectangles_2"), ("ellipses_3", "rectangles_3")]
         print(f"- {label}: " + "; ".join(versus(runs, key, a, b) for a, b in pairs
                                        if a in runs and b in runs))
-    # a specimen that falls from 0.8 to 0.4 x its peak in one jump has a modulus orders of
-    # magnitude over the others' and sets its family's mean alone: the medians beside it
+    # a specimen that falls from 0.8 to 0.4 x its peak at nearly constant lateral expansion
+    # has a modulus orders of magnitude over the others' and sets its family's mean alone
+    # (circles seed 1 at 341af4a: 441 651 MPa against 1919-3765): the medians beside it
     for key, label in (("post_peak_energy", "post-peak energy"),
                        ("softening_modulus_lateral", "softening modulus")):
         print(f"- {label}, medians: " + "; ".join(
