@@ -280,6 +280,7 @@ def _next_tau(corrected: bool, err: float, tau: float = 1.0, lam: float = 0.5) -
     scheme = SimpleNamespace(ix=ImplexSettings(), tau=tau, min_tau=0.05, passed_peak=True,
                              step=10, peak=1.0, lam=lam, c=np.ones(2), Dq=np.full(2, 0.5),
                              first=1.0, corrected=corrected)
+    scheme.softening = lambda: ImplexScheme.softening(scheme)
     ImplexScheme.next_length(scheme, SimpleNamespace(out_of_balance=err, step_error=err))
     return scheme.tau
 

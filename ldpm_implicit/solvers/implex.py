@@ -175,6 +175,11 @@ class ImplexScheme:
         self.step = 0
         self.corrected = False        # the last step was kept by its early corrections
 
+    def softening(self) -> bool:
+        """On the softening branch: past the peak and below ``softening_below`` x it (at the
+        committed load: the next step's start)."""
+        return self.passed_peak and self.lam < self.ix.softening_below * self.peak
+
     # ---- predict and solve; accept, shorten or take a passage
     def attempt(self) -> _Step:
         system, ix, fh = self.system, self.ix, self.fh
@@ -188,7 +193,7 @@ class ImplexScheme:
         # their chords: such runs are two-step cycles of points switching branch (without
         # it, with the corrections first, two paper specimens booked -56 % and -17 % of
         # their external work as jump work in runs of 3345 and 4253 marked steps)
-        softening = self.passed_peak and lam < ix.softening_below * self.peak
+        softening = self.softening()
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
                  if ix.chord or (ix.chord_after > 0 and softening
                                 and self.over_run >= ix.chord_after)
@@ -375,7 +380,7 @@ class ImplexScheme:
             # so the step aims at a looser target there: aiming at `target` held the steps
             # short for no smaller error (docs/solvers.md, "A looser target on the softening
             # branch")
-            softening = self.passed_peak and self.lam < ix.softening_below * self.peak
+            softening = self.softening()
             target = ix.softening_target if softening else ix.target
             if err <= target:
                 factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(target / err))
