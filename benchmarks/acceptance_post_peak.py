@@ -3,8 +3,15 @@ overrides (IMPL-EX, lateral control) to 20 % post-peak, against an explicit-dyna
 same model until it has passed its peak (0.98 x peak after it), both `ldpm run` from the
 command line, timed in one run of this script, one after the other.
 
-Prints a Markdown table: wall times, their ratio (target <= 2), and the implicit run's
-reached-20 %, complete, max out-of-balance (<= 1 %) and energy residual (|.| <= 1 %).
+"Its peak" is the run's highest stress, not the first 2 % dip: an explicit run stopped at
+0.98 x its running maximum stops at a dip before the peak on some specimens (ellipses_2
+seed 12: 22.68 MPa at 1.12 permil, against its peak of 23.83 at 1.36). So the explicit run
+goes first, untimed, to 0.9 x its peak, which gives the curve row where it first fell
+below 0.98 x its peak after it; the timed run is the same run stopped at that row
+(`max_steps` counts an explicit run's curve rows; it is deterministic).
+
+Prints a Markdown table: wall times, their ratio (target <= 2), both peaks, and the implicit
+run's reached-20 %, complete, max out-of-balance (<= 1 %) and energy residual (|.| <= 1 %).
 Run: .venv/bin/python benchmarks/acceptance_post_peak.py [family:seed ...]
 (default: one specimen per family with seeds the study does not use)
 """
@@ -21,6 +28,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+import numpy as np  # noqa: E402
+
+from ldpm_implicit.io.curves import read_curve  # noqa: E402
 from ldpm_implicit.tomltable import tomllib  # noqa: E402
 
 DEFAULT = ["circles:11", "ellipses_2:12", "ellipses_3:13", "squares:14", "rectangles_2:15",
@@ -48,20 +58,39 @@ def ldpm_run(family: str, seed: int, extra: list[str], out: Path) -> tuple[float
     return wall, json.loads((out / "summary.json").read_text())
 
 
+def explicit_past_peak(family: str, seed: int, out: Path) -> tuple[float, dict, int]:
+    """The wall time of an explicit-dynamics run stopped at the curve row where it first
+    fell below 0.98 x its peak after it, its summary, and that row."""
+    explicit = ["--set", 'solver.scheme="explicit_dynamics"']
+    _, whole = ldpm_run(family, seed, explicit + ["--set", "solver.stop_post_peak=0.9"],
+                        out / "to_0.9")
+    curve = read_curve(out / "to_0.9" / "curve.csv")
+    stress = curve["axial_stress"]
+    k = int(np.argmax(stress))
+    past = np.flatnonzero((np.arange(len(stress)) > k) & (stress < 0.98 * stress[k]))
+    row = int(curve["step"][past[0]]) if past.size else int(curve["step"][-1])
+    wall, summary = ldpm_run(family, seed, explicit + ["--set", "solver.stop_post_peak=0.9",
+                                                       "--set", f"solver.max_steps={row}"],
+                             out / "timed")
+    if summary.get("peak_stress") != whole.get("peak_stress"):
+        raise SystemExit(f"{family} seed {seed}: the timed explicit run is not the same run")
+    return wall, summary, row
+
+
 def main(specimens: list[str]) -> None:
     print("| specimen | IMPL-EX to 20 % post-peak (s) | explicit dynamics past the peak (s) | "
-          "ratio | reached 20 % | complete | max out-of-balance | energy residual | steps |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "ratio | peak IMPL-EX / explicit (MPa) | reached 20 % | complete | "
+          "max out-of-balance | energy residual | steps |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for item in specimens:
         family, seed = item.split(":")
         with tempfile.TemporaryDirectory() as tmp:
             wi, si = ldpm_run(family, int(seed), [], Path(tmp) / "implex")
-            we, _ = ldpm_run(family, int(seed), ["--set", 'solver.scheme="explicit_dynamics"',
-                                                 "--set", "solver.stop_post_peak=0.98"],
-                             Path(tmp) / "explicit")
+            we, se, _ = explicit_past_peak(family, int(seed), Path(tmp) / "explicit")
         reached = bool(si.get("reached_20pct_post_peak"))
         mob = si.get("max_out_of_balance")
-        print(f"| {family} seed {seed} | {wi:.1f} | {we:.1f} | {wi / we:.2f} | {reached} | "
+        print(f"| {family} seed {seed} | {wi:.1f} | {we:.1f} | {wi / we:.2f} | "
+              f"{si['peak_stress']:.2f} / {se['peak_stress']:.2f} | {reached} | "
               f"{si.get('complete')} | {'-' if mob is None else f'{mob:.2%}'} | "
               f"{si.get('energy_residual', float('nan')):+.2%} | {si.get('steps')} |",
               flush=True)

@@ -87,6 +87,7 @@ def run(scene, method, max_steps=400, time_limit=120.0):
         max_steps *= 10 if scheme == "implex" else 4
     if scheme == "explicit_dynamics":
         control = "displacement"
+        max_steps = 10**6       # curve rows: its targets (or the time limit) end it
     settings = PathSettings(control=control, max_steps=max_steps, scheme=scheme,
                             newton=NewtonSettings(softening=softening),
                             arc_length="spherical" if method.endswith("spherical")

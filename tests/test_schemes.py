@@ -177,6 +177,21 @@ def test_implex_converges_as_its_step_is_halved():
     assert abs(p2 / stress.max() - 1) <= 0.01
 
 
+def test_explicit_dynamics_stops_at_max_steps_curve_rows():
+    """max_steps counts an explicit run's curve rows (one every record_every steps), and a
+    run cut there is the longer run up to that row: what lets a benchmark time an explicit
+    run to exactly the row where it passed its peak (benchmarks/acceptance_post_peak.py)."""
+    from ldpm_implicit.solvers.driver import PathSettings
+
+    runs = [_follow(SPECIMEN, PathSettings(scheme="explicit_dynamics", stop_post_peak=0.9,
+                                           max_steps=n)) for n in (30, 60)]
+    (short, s30, _), (long, s60, _) = runs
+    assert len(s30) == 30 and len(s60) == 60
+    assert not short.complete and "maximum number of steps" in short.stop_reason
+    assert short.evaluations == 30 * 20
+    assert np.array_equal(s30, s60[:30])
+
+
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next

@@ -120,14 +120,17 @@ class ExplicitScheme:
         self.records = []
         self.t, self.n, self.peak, self.passed_peak = 0.0, 0, 0.0, False
         self.floor = 0.1 * model.params.sigma_t * width
-        self.max_steps = int(1e8)           # explicit steps (a safety stop)
+        # max_steps counts curve rows, as for the other schemes (a row every record_every
+        # explicit steps): a run cut at row n is the same run as a longer one up to it
+        self.max_steps = settings.max_steps
         from .driver import target_reached  # (driver imports this module)
 
         self._target_reached = target_reached
 
     @property
     def step(self) -> int:
-        return self.n
+        """The curve rows so far (what max_steps counts; self.n counts explicit steps)."""
+        return len(self.records)
 
     def attempt(self):
         """One explicit step, committed; returns its platen force where a curve row is due
