@@ -172,6 +172,32 @@ def test_tangent_matches_finite_difference_of_internal_force(small_lattice, law)
     system.destroy()
 
 
+def test_a_new_tangent_is_factorised_afresh(small_lattice):
+    """On one rank the tangent is written into the matrix's own arrays in place: the next
+    solve must factorise the new values (a stale factorisation would give the same x), and
+    the matrix must be the one assembled (its product against the finite difference)."""
+    from ldpm_implicit.solvers.static import solve_free
+
+    model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
+    system = make_system(model)
+    asm = system.assembler
+    n = len(asm.points)
+    D = np.zeros((n, 2, 3))
+    D[:, 0, 0], D[:, 1, 1] = P.E0, P.alpha * P.E0
+    rhs = np.random.default_rng(3).normal(size=asm.n_free)
+    asm.tangent(D)
+    x1 = solve_free(system, rhs)
+    asm.tangent(4.0 * D)
+    x4 = solve_free(system, rhs)
+    assert np.allclose(x4, x1 / 4.0, rtol=1e-10, atol=0.0)
+    # (a stale factorisation fails the solver's backward-error check and is redone with
+    # the pivoting package: right x, wrong reason)
+    assert system.solver.fallback_note is None
+    indptr, _, values = asm.A.getValuesCSR()
+    assert len(values) == indptr[-1] and np.count_nonzero(values) > 0
+    system.destroy()
+
+
 @pytest.mark.parametrize("family", PAPER_FAMILIES)
 def test_macroscopic_elasticity_against_affine(paper_mesostructures, family, capsys):
     case, meso = paper_mesostructures[family]

@@ -5,7 +5,8 @@ its own points and adds their contributions, off-rank rows included: PETSc sums 
 assembly (``setValuesIJV`` with a row map, ``Vec.setValues`` with ADD). The sparsity pattern of
 the free-DOF matrix is computed once from all points (every rank holds the lattice), so the
 matrix is preallocated exactly and each iteration only refreshes values (``zeroEntries`` keeps
-the pattern). Prescribed DOFs are eliminated: the matrix is the free-free block, and their
+the pattern; on one rank the matrix lives on this object's CSR arrays, written in place).
+Prescribed DOFs are eliminated: the matrix is the free-free block, and their
 reactions are the internal force at those DOFs.
 """
 
@@ -47,20 +48,33 @@ class Assembler:
         pattern = sp.csr_matrix((np.ones(len(rows_all)), (rows_all, cols_all)),
                                 shape=(len(self.free),) * 2)
         pattern.sum_duplicates()
-        self.A = PETSc.Mat().create(comm=self.comm)
-        self.A.setSizes(((PETSc.DECIDE, len(self.free)), (PETSc.DECIDE, len(self.free))))
-        self.A.setType(PETSc.Mat.Type.AIJ)
-        self.A.setUp()
+        pattern.sort_indices()
+        nf = len(self.free)
+        # one rank: the matrix is built on this object's own CSR arrays, and a tangent is
+        # written into them in place (setValuesIJV was 0.3 of the 0.7 ms of an assembly on a
+        # paper specimen)
+        self._values = None
+        if self.size == 1:
+            self._values = np.zeros(pattern.nnz)
+            self._csr = (pattern.indptr.astype(PETSc.IntType),
+                         pattern.indices.astype(PETSc.IntType), self._values)
+            self.A = PETSc.Mat().createAIJWithArrays((nf, nf), self._csr, comm=self.comm)
+            self.A.assemble()
+        else:
+            self.A = PETSc.Mat().create(comm=self.comm)
+            self.A.setSizes(((PETSc.DECIDE, nf), (PETSc.DECIDE, nf)))
+            self.A.setType(PETSc.Mat.Type.AIJ)
+            self.A.setUp()
         r0, r1 = self.A.getOwnershipRange()
         self.row_range = (r0, r1)
-        own = pattern[r0:r1]
-        self.A.setPreallocationCSR((own.indptr.astype(PETSc.IntType),
-                                    own.indices.astype(PETSc.IntType)))
+        if self.size > 1:
+            own = pattern[r0:r1]
+            self.A.setPreallocationCSR((own.indptr.astype(PETSc.IntType),
+                                        own.indices.astype(PETSc.IntType)))
         self.A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
 
         # this rank's contributions: the CSR slot of each COO entry, computed once
         rows, cols, self._keep = self._coo(self.points)
-        nf = len(self.free)
         uniq, slot = np.unique(rows * nf + cols, return_inverse=True)
         urows = uniq // nf
         touched, counts = np.unique(urows, return_counts=True)
@@ -72,6 +86,8 @@ class Assembler:
         full = np.full(len(self._keep), self._nslots, dtype=np.int64)
         full[self._keep] = slot.ravel()
         self._slot = full
+        if self._values is not None and self._nslots != len(self._values):
+            raise AssertionError("assembly: one rank's slots are not the pattern's entries")
         # this rank's operators, gathered once
         self._B = np.ascontiguousarray(kin.B[self.points])
         self._G = np.ascontiguousarray(kin.G[kin.point_facet[self.points]])
@@ -115,6 +131,8 @@ class Assembler:
         if sigma_V is not None:
             fe += self._G * (w * sigma_V)[:, None]
         local = np.bincount(self._dofs.ravel(), fe.ravel(), self.kin.n_dofs)
+        if self.size == 1:
+            return local        # (the sum over ranks below is this, at a third of the cost)
         touched = np.flatnonzero(local)
         self.f_global.zeroEntries()
         self.f_global.setValues(touched.astype(PETSc.IntType), local[touched],
@@ -132,6 +150,14 @@ class Assembler:
         DB += D[:, :, 2:3] * self._G[:, None, :]
         Ke = self._wBt @ DB                                     # (p, 6, 6)
         data = np.bincount(self._slot, Ke.reshape(-1), self._nslots + 1)[:-1]
+        if self._values is not None:
+            # (one rank: this rank's slots are the pattern's entries in CSR order)
+            state = self.A.stateGet()
+            self._values[:] = data
+            self.A.assemble()
+            if self.A.stateGet() == state:     # so that the factorization is redone
+                self.A.stateIncrease()
+            return
         self.A.zeroEntries()
         self.A.setValuesIJV(self._indptr, self._indices, data, addv=PETSc.InsertMode.ADD_VALUES,
                             rowmap=self._rowmap)
@@ -143,6 +169,8 @@ class Assembler:
         self.b.setArray(r_free[r0:r1])
 
     def gather_solution(self) -> np.ndarray:
+        if self.size == 1:
+            return self.x.getArray().copy()
         PETSc = _petsc()
         self._x_to_all.scatter(self.x, self._x_all, addv=PETSc.InsertMode.INSERT_VALUES)
         return self._x_all.getArray().copy()

@@ -91,7 +91,10 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
     """Stresses at total strains (eps_N, eps_T, eps_V) from the converged state ``old``.
 
     tangent: "consistent" (algorithmic), "secant" (positive semi-definite, for robust
-    iterations) or "none". elastic=True gives sigma_N = E0 eps_N, sigma_T = alpha E0 eps_T (22-23).
+    iterations), "compression" (the consistent one at the points in compression, zero at
+    those in tension: IMPL-EX's linear law sets those itself, and their tangent is half the
+    law's cost) or "none". elastic=True gives sigma_N = E0 eps_N, sigma_T = alpha E0 eps_T
+    (22-23).
     """
     eps_N, eps_T, eps_V = (np.asarray(v, dtype=float) for v in (eps_N, eps_T, eps_V))
     n = eps_N.shape[0]
@@ -109,15 +112,18 @@ def facet_response(p: FacetParams, const: TensionConstants, eps_N, eps_T, eps_V,
     slip = old.eps_T_slip.copy()
     ten = eps_N > 0.0
     it, ic = np.flatnonzero(ten), np.flatnonzero(~ten)
+    in_tension = "none" if tangent == "compression" else tangent
     if it.size:
         res = _tension(p, const.sigma_t[it], const.H_t[it], eps_N[it], eps_T[it],
-                       old.take(it), tangent, frozen_history)
+                       old.take(it), in_tension, frozen_history)
         sN[it], sT[it], eN_max[it], eT_max[it], slip[it] = res[:5]
-        if want:
+        if in_tension != "none":
             D[it, :, :2] = res[5]
     if ic.size:
         res = _compression(p, const.sigma_t[ic], const.H_t[ic], eps_N[ic], eps_T[ic],
-                           eps_V[ic], old.take(ic), tangent, frozen_history)
+                           eps_V[ic], old.take(ic),
+                           "consistent" if tangent == "compression" else tangent,
+                           frozen_history)
         sN[ic], sT[ic], yielded[ic], slip[ic] = res[:4]
         if want:
             D[ic] = res[4]

@@ -17,10 +17,12 @@ if TYPE_CHECKING:
     from .implex import ImplexSettings
 
 
-def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None):
+def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
+               response=None):
     """The step's linear law s~(e) = s0 + S (e - e_n) at this rank's points, its branch and
     slope taken at the extrapolated strains e* = eps_star (e_N, e_T, e_V at this rank's
-    points): (s0 (p, 2), S (p, 2, 3)).
+    points): (s0 (p, 2), S (p, 2, 3)). response: the law already evaluated there from the
+    committed state with its "compression" tangent (``law_at``), else it is evaluated here.
 
     In compression S is the law's consistent tangent at e* (elastic, pore collapse, sliding
     friction). In tension, where e* lies on the tensile boundary, s~ is the secant
@@ -30,8 +32,9 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None)
     model, pts = system.model, system.points
     p = model.params
     a = p.alpha
-    eps = eps_star
-    res = evaluate(model, eps, system.state, pts, "consistent")
+    # (the law's tangent at the points in tension is not read: they get their own below)
+    res = (response if response is not None
+           else evaluate(model, eps_star, system.state, pts, "compression"))
     S = res.tangent.copy()
     st = res.state
     const = TensionConstants(model.const.sigma_t[pts], model.const.H_t[pts])
@@ -153,11 +156,17 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     Dq = a0 + Dl * b
     q_new = q.copy()
     q_new[free] += Dq
-    f_new, res = respond(system, q_new, "none")
+    f_new, res = law_at(system, q_new)      # (its tangent: for the corrections, if any)
     lam_new = lam + Dl
     err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
     l0 = -float(c @ a0) / cb
     return q_new, lam_new, f_new, res, err, Dq, (a0 + l0 * b, l0)
+
+
+def law_at(system: System, q):
+    """respond(system, q) with the tangent linear_law reads, kept in the response, not
+    assembled: (f_int, response)."""
+    return respond(system, q, "compression", assemble=False)
 
 
 def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor,
@@ -169,8 +178,11 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
     free, fh = asm.free, system.model.load_direction[asm.free]
     best = (q, lam, f, res, err)
     n = 0
+    # the law at the iterate with the tangent linear_law reads (``law_at``), if evaluated
+    law = res if res.tangent is not None else None
     for _ in range(ix.corrections):
-        _, S = linear_law(system, asm.strains(q), ix.min_stiffness, chord)
+        _, S = linear_law(system, None if law is not None else asm.strains(q),
+                          ix.min_stiffness, chord, response=law)
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])
@@ -179,7 +191,10 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
         q = q.copy()
         q[free] += da + dl * db
         lam = lam + dl
-        f, res = respond(system, q, "none")
+        # evaluated once for both this iterate's check and the next iteration's matrix (the
+        # law's cost is most of an iteration's)
+        f, res = law_at(system, q)
+        law = res
         err = out_of_balance(f[free] - lam * fh, lam, scale, floor)
         if not np.isfinite(err):
             break

@@ -53,11 +53,12 @@ def _db_wants_gamg() -> bool:
 
 
 def respond(system: System, q: np.ndarray, tangent: str = "consistent",
-            frozen_history: bool = False, viscosity: float = 0.0
+            frozen_history: bool = False, viscosity: float = 0.0, assemble: bool = True
             ) -> tuple[np.ndarray, FacetResponse]:
     """Internal force (all DOFs, every rank) at q and this rank's facet response (trial);
     frozen_history: the tensile maxima held at the committed state's (facet_response), or at
-    ``system.held``'s (the committed state with extrapolated maxima).
+    ``system.held``'s (the committed state with extrapolated maxima). The tangent (unless
+    "none") goes into the system's matrix, or only into the response (assemble=False).
 
     viscosity c > 0 adds a facet stress c C (e - e_n), C = diag(E0, alpha E0), e_n the
     committed strains, to the force and c C to the tangent, not to the response: the
@@ -77,7 +78,7 @@ def respond(system: System, q: np.ndarray, tangent: str = "consistent",
             D[:, 0, 0] += kN
             D[:, 1, 1] += kT
     f = system.assembler.internal_force(sN, sT)
-    if tangent != "none":
+    if tangent != "none" and assemble:
         system.assembler.tangent(D)
     return f, res
 
