@@ -75,6 +75,11 @@ def test_implex_balance_columns(implex):
     closed = (e - c["stored_energy"][-1] - c["dissipated_energy"][-1]
               - c["viscous_work"][-1] - c["kinetic_energy"][-1] - c["jump_work"][-1]) / e
     assert s["energy_residual"] == pytest.approx(closed, abs=1e-6)
+    # the steps after a marked one book the work the marked step's out-of-balance does in
+    # them as jump work; no other unmarked step books any
+    booked = np.diff(c["jump_work"]) != 0.0
+    after = np.r_[False, jump[1:-1]] & ~jump[1:]
+    assert np.all(~booked[~jump[1:] & ~after]) and np.any(booked[after])
     # the out-of-balance work of a first-order scheme: measured 0.14 % here, up to 1.8 %
     # on paper specimens (docs/results.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01

@@ -19,7 +19,8 @@ CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = plat
              "+ kinetic + jump_work up to energy_residual (summary.json); out_of_balance: "
              "||f_int - lambda f_hat||_inf of the full law at the accepted state / the peak "
              "force so far; jump = 1: a step the scheme marks as out of balance or dynamic; "
-             "jump_work: the out-of-balance work of those steps (what the jumps released)")
+             "jump_work: the out-of-balance work of those steps, and of the out-of-balance they "
+             "leave in the step after (what the jumps released)")
 
 
 START_ROW = (0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0, 0.0)

@@ -327,6 +327,14 @@ class ImplexScheme:
             energy = self.energy = snapshot_energy(saved)        # the sums before this step
             account_path(energy, system, committed, q, lam, f_hat)
             self.jump_work += energy.external - energy.internal - before
+        elif not self.trusted and passage is None:
+            # the step after a marked one: the out-of-balance the marked step left does its
+            # work here, -1/2 r_n . Dq of the trapezoid, while this step corrects it; that
+            # is what the jump released, booked with it (the step's own share stays in the
+            # residual)
+            free = asm.free
+            r_n = self.f_n[free] - lam * self.fh
+            self.jump_work += -0.5 * float(r_n @ (s.q[free] - q[free]))
         self.trusted = not jump
         self.over_run = self.over_run + 1 if err > ix.tolerance and passage is None else 0
         eps_new = asm.strains(s.q)
