@@ -80,7 +80,7 @@ def test_implex_balance_columns(implex):
     booked = np.diff(c["jump_work"]) != 0.0
     after = np.r_[False, jump[1:-1]] & ~jump[1:]
     assert np.all(~booked[~jump[1:] & ~after]) and np.any(booked[after])
-    # the out-of-balance work of a first-order scheme: measured 0.14 % here, up to 1.8 %
+    # the out-of-balance work of a first-order scheme: measured 0.10 % here, up to 1.4 %
     # on paper specimens (docs/results.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01
 
@@ -202,7 +202,7 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     after their corrections; the cells move dynamically at the fixed platen to the next
     equilibrium (measured: passages of 1-115 explicit steps at each of the last 20 steps,
     769-788, the final drop), the damping's work is booked, and the run reaches 20 %
-    post-peak with its energy closed (measured +0.26 %).
+    post-peak with its energy closed (measured +0.25 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
