@@ -181,11 +181,11 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
     free, fh = asm.free, system.model.load_direction[asm.free]
     best = (q, lam, f, res, err)
     n = 0
-    # the law at the iterate with the tangent linear_law reads (``law_at``), if evaluated
-    law = res if res.tangent is not None else None
+    # the law at the iterate with the tangent linear_law reads (``law_at``: linear_step's
+    # response has it)
+    law = res if res.tangent is not None else law_at(system, q)[1]
     for _ in range(ix.corrections):
-        _, S = linear_law(system, None if law is not None else asm.strains(q),
-                          ix.min_stiffness, chord, response=law)
+        _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
         asm.tangent(S)
         n += 1
         da = solve_free(system, lam * fh - f[free])
