@@ -175,7 +175,7 @@ def test_tangent_matches_finite_difference_of_internal_force(small_lattice, law)
 def test_a_new_tangent_is_factorised_afresh(small_lattice):
     """On one rank the tangent is written into the matrix's own arrays in place: the next
     solve must factorise the new values (a stale factorisation would give the same x), and
-    the matrix must be the one assembled (its product against the finite difference)."""
+    the matrix must hold the new values (its product with the new solution is the load)."""
     from ldpm_implicit.solvers.static import solve_free
 
     model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
@@ -193,8 +193,11 @@ def test_a_new_tangent_is_factorised_afresh(small_lattice):
     # (a stale factorisation fails the solver's backward-error check and is redone with
     # the pivoting package: right x, wrong reason)
     assert system.solver.fallback_note is None
-    indptr, _, values = asm.A.getValuesCSR()
-    assert len(values) == indptr[-1] and np.count_nonzero(values) > 0
+    from petsc4py import PETSc
+
+    Ax = asm.A.createVecLeft()
+    asm.A.mult(PETSc.Vec().createWithArray(x4), Ax)
+    assert np.allclose(Ax.getArray(), rhs, rtol=1e-9, atol=1e-9 * np.abs(rhs).max())
     system.destroy()
 
 
