@@ -201,6 +201,30 @@ def test_a_new_tangent_is_factorised_afresh(small_lattice):
     system.destroy()
 
 
+def test_the_solve_check_reads_the_norm_of_the_current_matrix(small_lattice):
+    """The backward-error check of every solve, ||b - A x|| / (||A|| ||x|| + ||b||), keeps
+    ||A|| per matrix. A solve that cannot be right (preonly with a Jacobi PC) must fail it on
+    every matrix: after one 1e12 times stiffer, a stale ||A|| would make the next solve's
+    error look 1e12 times smaller and let the wrong answer through."""
+    from ldpm_implicit.solvers.linear import LinearSolver, SolverError
+
+    model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
+    system = make_system(model)
+    asm = system.assembler
+    n = len(asm.points)
+    D = np.zeros((n, 2, 3))
+    D[:, 0, 0], D[:, 1, 1] = P.E0, P.alpha * P.E0
+    solver = LinearSolver(asm.A, {"ksp_type": "preonly", "pc_type": "jacobi"},
+                          prefix="stale_norm_test_")
+    asm.set_rhs(np.random.default_rng(5).normal(size=asm.n_free))
+    for scale in (1e12, 1.0):
+        asm.tangent(scale * D)
+        with pytest.raises(SolverError, match="backward error"):
+            solver.solve(asm.b, asm.x)
+    solver.destroy()
+    system.destroy()
+
+
 @pytest.mark.parametrize("family", PAPER_FAMILIES)
 def test_macroscopic_elasticity_against_affine(paper_mesostructures, family, capsys):
     case, meso = paper_mesostructures[family]

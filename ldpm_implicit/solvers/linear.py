@@ -146,6 +146,8 @@ class LinearSolver:
         self._fallback = (fallback if package == "petsc" and not chosen
                           and fallback != "petsc" else None)
         self.fallback_note: str | None = None
+        self._r = None                 # the check's residual vector, made at the first solve
+        self._norm: tuple[int, float] | None = None    # (matrix state, ||A||_inf)
 
     @property
     def description(self) -> str:
@@ -198,13 +200,14 @@ class LinearSolver:
             # ||b||): a KSP reports success on its own terms (preonly with a Jacobi PC
             # "converges" at once to a wrong answer); the backward error does not grow
             # with the conditioning of a softened lattice
-            r = b.duplicate()
+            if self._r is None:
+                self._r = b.duplicate()
+            r = self._r
             self.A.mult(x, r)
             r.aypx(-1.0, b)
             inf = PETSc.NormType.NORM_INFINITY
-            scale = self.A.norm(inf) * x.norm(inf) + b.norm(inf)
+            scale = self._norm_A() * x.norm(inf) + b.norm(inf)
             err = r.norm(inf) / scale if scale > 0 else 0.0
-            r.destroy()
             tol = RESIDUAL_TOLERANCE if self.ksp.getType() == "preonly" else max(
                 RESIDUAL_TOLERANCE, 10.0 * self.ksp.getTolerances()[0])
             if not err <= tol:
@@ -220,6 +223,16 @@ class LinearSolver:
                               f"{names.get(reason, reason)}; the system is probably singular "
                               "(a body without supports or facets)")
         return self.ksp.getIterationNumber()
+
+    def _norm_A(self) -> float:
+        """||A||_inf, computed once per matrix (the check runs at every solve, two or more a
+        factorization)."""
+        from petsc4py import PETSc
+
+        state = self.A.stateGet()
+        if self._norm is None or self._norm[0] != state:
+            self._norm = (state, self.A.norm(PETSc.NormType.NORM_INFINITY))
+        return self._norm[1]
 
     @staticmethod
     def _forget(keys) -> None:
@@ -238,6 +251,8 @@ class LinearSolver:
     def destroy(self) -> None:
         if not self._checked:
             self._forget(self._pushed)
+        if self._r is not None:
+            self._r.destroy()
         self.ksp.destroy()
 
 
