@@ -172,18 +172,24 @@ def test_tangent_matches_finite_difference_of_internal_force(small_lattice, law)
     system.destroy()
 
 
+def _elastic_system(lattice):
+    """A bonded elastic system of ``lattice`` and the elastic material tangents of its
+    points (p, 2, 3)."""
+    system = make_system(build_model(lattice, P, Loading("compression", "bonded"),
+                                     elastic=True))
+    D = np.zeros((len(system.assembler.points), 2, 3))
+    D[:, 0, 0], D[:, 1, 1] = P.E0, P.alpha * P.E0
+    return system, D
+
+
 def test_a_new_tangent_is_factorised_afresh(small_lattice):
     """On one rank the tangent is written into the matrix's own arrays in place: the next
     solve must factorise the new values (a stale factorisation would give the same x), and
     the matrix must hold the new values (its product with the new solution is the load)."""
     from ldpm_implicit.solvers.static import solve_free
 
-    model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
-    system = make_system(model)
+    system, D = _elastic_system(small_lattice)
     asm = system.assembler
-    n = len(asm.points)
-    D = np.zeros((n, 2, 3))
-    D[:, 0, 0], D[:, 1, 1] = P.E0, P.alpha * P.E0
     rhs = np.random.default_rng(3).normal(size=asm.n_free)
     asm.tangent(D)
     x1 = solve_free(system, rhs)
@@ -208,12 +214,8 @@ def test_the_solve_check_reads_the_norm_of_the_current_matrix(small_lattice):
     error look 1e12 times smaller and let the wrong answer through."""
     from ldpm_implicit.solvers.linear import LinearSolver, SolverError
 
-    model = build_model(small_lattice, P, Loading("compression", "bonded"), elastic=True)
-    system = make_system(model)
+    system, D = _elastic_system(small_lattice)
     asm = system.assembler
-    n = len(asm.points)
-    D = np.zeros((n, 2, 3))
-    D[:, 0, 0], D[:, 1, 1] = P.E0, P.alpha * P.E0
     solver = LinearSolver(asm.A, {"ksp_type": "preonly", "pc_type": "jacobi"},
                           prefix="stale_norm_test_")
     asm.set_rhs(np.random.default_rng(5).normal(size=asm.n_free))
