@@ -290,6 +290,26 @@ def test_chords_of_alternating_points():
     assert np.allclose(kT, p.alpha * p.E0)           # no shear increment: elastic
 
 
+def test_extrapolation_leads_where_increments_grow():
+    """implex_law.extrapolated: e* = e_n + r De_n, plus r (1 + r) / 2 (De_n - De_n-1) for a
+    component whose increment grew (capped at `growth` x r |De_n|); nothing for a point
+    whose increments alternate; growth = 0 is the first-order rule."""
+    from ldpm_implicit.solvers.implex_law import extrapolated
+
+    r = 2.0
+    eps_n = (np.zeros(4), np.zeros(4), np.zeros(4))
+    # point 0 grows 1 -> 2 (lead 3 x 1 = 3, under its cap 4); 1 shrinks 2 -> 1 (none);
+    # 2 grows 1 -> 10 (lead 27, capped at 20); 3 alternates in e_N (no extrapolation)
+    de_prev = np.array([[1.0, 2.0, 1.0, 1.0], [0, 0, 0, 0], [0, 0, 0, 0]])
+    de_last = np.array([[2.0, 1.0, 10.0, -1.0], [0, 0, 0, 0], [0, 0, 0, 0]])
+    first = extrapolated(eps_n, de_last, de_prev, r)
+    lead = extrapolated(eps_n, de_last, de_prev, r, growth=1.0)
+    assert first[0].tolist() == [4.0, 2.0, 20.0, 0.0]
+    assert lead[0].tolist() == [7.0, 2.0, 40.0, 0.0]
+    assert lead[1].tolist() == [0.0] * 4
+    assert extrapolated(eps_n, de_last, de_prev, 0.0, growth=1.0) is eps_n
+
+
 def _next_tau(corrected: bool, err: float, tau: float = 1.0, lam: float = 0.5) -> float:
     """The step length IMPL-EX's step control gives after a step past the peak (1.0) at
     ``lam`` with error ``err``, the step ``tau`` long."""

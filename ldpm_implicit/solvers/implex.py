@@ -76,6 +76,8 @@ class ImplexSettings:
     passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
     #                                  sigma_t / E0 along the failed step
     extrapolate: bool = True         # the branch taken at the extrapolated strains
+    extrapolate_growth: float = 1.0  # ... with the growth of a point's increments, at most
+    #                                  this x the first-order increment (0: off; docs/solvers.md)
     chord: bool = False              # points whose last two increments alternate answer
     #                                  with the chord of their last increment (off:
     #                                  docs/solvers.md, "Chords for alternating points")
@@ -207,7 +209,8 @@ class ImplexScheme:
             r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
                  else 0.0)
             q_new, lam_new, f_new, res, err, Dq, zero = linear_step(
-                system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r), tau,
+                system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r,
+                                            ix.extrapolate_growth), tau,
                 c, scale, floor, carry, ix.min_stiffness, chord=chord)
             self.factorizations += 1
             # past the peak the error of a plateau step hardly depends on its length (a

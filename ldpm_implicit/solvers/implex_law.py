@@ -103,14 +103,29 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
     return s0, S
 
 
-def extrapolated(eps_n, de_last, de_prev, r: float):
+def extrapolated(eps_n, de_last, de_prev, r: float, growth: float = 0.0):
     """e* = e_n + r De_n at the points whose last two increments (e_N, e_T) point the same
     way; e_n where they alternate (a point zig-zagging between two steps is no guide to the
-    next one: extrapolating it feeds the oscillation)."""
+    next one: extrapolating it feeds the oscillation).
+
+    growth > 0: a strain component whose last increment is larger in size than the one
+    before also gets the growth between them, r (1 + r) / 2 (De_n - De_n-1), at most
+    ``growth`` x r |De_n| (the second-order term in the step count, steps taken as equally
+    long: after a step that grew, a steady point counts as growing too). A crack that opens
+    faster from step to step is where the first-order prediction lags; measured on the 30
+    paper specimens, docs/solvers.md "A lead where increments grow")."""
     if r == 0.0:
         return eps_n
     steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
-    return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
+    if growth <= 0.0:
+        return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
+    out = []
+    for e, d, dp in zip(eps_n, de_last, de_prev):
+        cap = np.abs(r * d) * growth
+        lead = np.where(steady & (np.abs(d) > np.abs(dp)),
+                        np.clip((d - dp) * (r * (1 + r) / 2), -cap, cap), 0.0)
+        out.append(e + np.where(steady, r * d + lead, 0.0))
+    return tuple(out)
 
 
 def chords(system: System, de_last, de_prev, ds_last, min_stiffness: float = 0.0):
