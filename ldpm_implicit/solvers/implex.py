@@ -4,8 +4,9 @@
 Within a step each computational point answers with a stress linear in its strains,
 s~(e) = s0 + S (e - e_n) (``linear_law``): its branch and slope taken at the extrapolated
 strains e* = e_n + r De_n (r = this step / the last; e_n where the point's last two
-increments alternate): the secant of the extrapolated damage on the tensile boundary, the
-elastic stiffness inside it, the secant to the boundary at an open gap, the law's consistent
+increments alternate; plus the growth of a growing increment, ``extrapolate_growth``): the
+secant of the extrapolated damage on the tensile boundary, the elastic stiffness inside it,
+the secant to the boundary at an open gap, the law's consistent
 tangent in compression and friction. The step's problem K(S) Dq = (lambda + Dl) f_hat -
 f~(q_n) + (1 - feedback) R_n, c . Dq = tau, is one factorization and two solves, the
 constraint met exactly (R_n: the last step's out-of-balance of the full law).
