@@ -112,8 +112,8 @@ def extrapolated(eps_n, de_last, de_prev, r: float, growth: float = 0.0):
     before also gets the growth between them, r (1 + r) / 2 (De_n - De_n-1), at most
     ``growth`` x r |De_n| (the second-order term in the step count, steps taken as equally
     long: after a step that grew, a steady point counts as growing too). A crack that opens
-    faster from step to step is where the first-order prediction lags; measured on the 30
-    paper specimens, docs/solvers.md "A lead where increments grow")."""
+    faster from step to step is where the first-order prediction lags (measured on the 30
+    paper specimens: docs/solvers.md, "A lead where increments grow")."""
     if r == 0.0:
         return eps_n
     steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
