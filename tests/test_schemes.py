@@ -50,7 +50,7 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     assert s["complete"] and s["peak_passed"] and "post-peak target" in s["stop_reason"]
     assert c["axial_stress"][-1] <= 0.5 * s["peak_stress"]
     # one factorization a step, plus the cuts and the secant corrections of the steps
-    # over 0.3 % (measured 230 for 82 steps; a median of 3.6 a step on the paper specimens)
+    # over 0.3 % (measured 230 for 86 steps; a median of 3.4 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
 
 
@@ -80,8 +80,9 @@ def test_implex_balance_columns(implex):
     booked = np.diff(c["jump_work"]) != 0.0
     after = np.r_[False, jump[1:-1]] & ~jump[1:]
     assert np.all(~booked[~jump[1:] & ~after]) and np.any(booked[after])
-    # the out-of-balance work of a first-order scheme: measured 0.10 % here, up to 1.4 %
-    # on paper specimens (docs/results.md; the issue asks for 1 %)
+    # the out-of-balance work of a first-order scheme: measured 0.04 % here, up to 1.2 %
+    # on the study's paper specimens, 1.8 % on one of the acceptance's (docs/results.md,
+    # docs/benchmarks.md; the issue asks for 1 %)
     assert abs(s["energy_residual"]) < 0.01
 
 
@@ -96,7 +97,7 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
 
 
 def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.72 (IMPL-EX) and 27.68 MPa (explicit dynamics): +0.16 %
+    # measured 27.75 (IMPL-EX) and 27.68 MPa (explicit dynamics): +0.27 %
     assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
 
 
@@ -146,10 +147,12 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    step control (its targets and its longest step: 378 -> 693 steps, measured) moves the
-    peak by <= 1 % (measured 25.417 -> 25.423 MPa) and the stress at lateral strains of 2,
-    4 and 8 x the one at the peak by <= 3 % of the peak (measured 0.2, 0.1, 0.2 %); the peak
-    agrees with explicit dynamics at a slow rate (60 axial periods per permil) to 1 %.
+    step control (its targets and its longest step: 386 -> 792 steps, measured) moves the
+    peak by <= 1 % (measured 25.43 -> 25.30 MPa) and the stress at lateral strains of 2,
+    4 and 8 x the one at the peak by <= 3 % of the peak (measured 1.9, 0.7, 0.3 %); the peak
+    agrees with explicit dynamics at a slow rate (60 axial periods per permil) to 1 %
+    (measured 25.55 MPa: -0.99 %, at the bound since the lead where increments grow lowered
+    the peaks; 25.42 MPa, -0.49 %, before).
     A step control ten times looser (no corrections) fails it: peaks of 34.4 and 36.2 MPa.
     (Seed 3. Seeds 1 and 2 of this size leave their softening branch at lateral strains
     that scatter with any step setting, with no trend in the step: seed 1's stress at 8 x
@@ -200,9 +203,9 @@ def test_explicit_dynamics_stops_at_max_steps_curve_rows():
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     """30 x 60 mm, seed 2, 40 % aggregates: steps past the peak stay over 10 % out of balance
     after their corrections; the cells move dynamically at the fixed platen to the next
-    equilibrium (measured: passages of 1-115 explicit steps at each of the last 20 steps,
-    769-788, the final drop), the damping's work is booked, and the run reaches 20 %
-    post-peak with its energy closed (measured +0.25 %).
+    equilibrium (measured: passages at step 451 and at each of the last 9 steps, 554-562,
+    the final drop, those of 7-50 explicit steps), the damping's work is booked, and the run
+    reaches 20 % post-peak with its energy closed (measured +0.26 %).
     Without the passage the run stopped there as diverged."""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
@@ -221,7 +224,7 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
 def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path, monkeypatch):
     """The energy rule of the step control: with a tolerance of 1e-5 of the external work,
     the steps whose residual work exceeds it must be marked as jumps (on this specimen the
-    default 0.2 % marks none by work: measured max 0.08 %), and the marked work booked."""
+    default 0.2 % marks none by work: measured max 0.02 %), and the marked work booked."""
     from dataclasses import replace
 
     import ldpm_implicit.pipeline as pipeline
@@ -247,8 +250,8 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     """Past the peak (from the first 2 % drop below the largest load, as the scheme has it)
     a step's length follows its own error: its out-of-balance less what a zero-length step
     leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
-    before, and smaller on some steps after (measured here: 22 of the 210 steps after the
-    drop, by up to 1.04 % of the peak force)."""
+    before, and smaller on some steps after (measured here: 12 of the 234 steps after the
+    drop, by up to 0.94 % of the peak force)."""
     from ldpm_implicit.solvers.driver import PathSettings
 
     res, stress, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
@@ -359,8 +362,8 @@ def test_the_softening_branch_aims_at_its_own_target():
 
 def test_corrections_first_keep_steps_in_balance_past_the_peak():
     """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
-    corrections (measured: 6 of the 154 steps past the peak; 729 factorizations in all,
-    788 with the rule off) all started past the peak below 0.9 x it, are unmarked and
+    corrections (measured: 12 of the 175 steps past the peak; 752 factorizations in all,
+    807 with the rule off) all started past the peak below 0.9 x it, are unmarked and
     within the tolerance; with the rule off there are none."""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
@@ -387,7 +390,7 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
 def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
     """The 40 x 80 mm specimen to 20 % post-peak: the chords are computed for exactly the
     steps that follow ``chord_after`` (3) steps in a row over the tolerance, past the peak and
-    below 0.9 x it (measured: 11 of 231 steps), and for none with chord_after = 0."""
+    below 0.9 x it (measured: 8 of 254 steps), and for none with chord_after = 0."""
     import ldpm_implicit.solvers.implex as implex
     from ldpm_implicit.solvers.driver import PathSettings
 
