@@ -58,6 +58,14 @@ def ldpm_run(family: str, seed: int, extra: list[str], out: Path) -> tuple[float
     return wall, json.loads((out / "summary.json").read_text())
 
 
+def row_past_peak(stress: np.ndarray) -> int:
+    """The index of the first curve row below 0.98 x the highest stress, after it (the last
+    row where there is none)."""
+    k = int(np.argmax(stress))
+    past = np.flatnonzero((np.arange(len(stress)) > k) & (stress < 0.98 * stress[k]))
+    return int(past[0]) if past.size else len(stress) - 1
+
+
 def explicit_past_peak(family: str, seed: int, out: Path) -> tuple[float, dict, int]:
     """The wall time of an explicit-dynamics run stopped at the curve row where it first
     fell below 0.98 x its peak after it, its summary, and that row."""
@@ -65,10 +73,7 @@ def explicit_past_peak(family: str, seed: int, out: Path) -> tuple[float, dict, 
     _, whole = ldpm_run(family, seed, explicit + ["--set", "solver.stop_post_peak=0.9"],
                         out / "to_0.9")
     curve = read_curve(out / "to_0.9" / "curve.csv")
-    stress = curve["axial_stress"]
-    k = int(np.argmax(stress))
-    past = np.flatnonzero((np.arange(len(stress)) > k) & (stress < 0.98 * stress[k]))
-    row = int(curve["step"][past[0]]) if past.size else int(curve["step"][-1])
+    row = int(curve["step"][row_past_peak(curve["axial_stress"])])
     wall, summary = ldpm_run(family, seed, explicit + ["--set", "solver.stop_post_peak=0.9",
                                                        "--set", f"solver.max_steps={row}"],
                              out / "timed")

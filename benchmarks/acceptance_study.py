@@ -22,13 +22,11 @@ import tempfile
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from acceptance_post_peak import ldpm_run  # noqa: E402
+from acceptance_post_peak import ldpm_run, row_past_peak  # noqa: E402
 
 from ldpm_implicit.io.curves import read_curve  # noqa: E402
 
@@ -40,9 +38,7 @@ def explicit_past_peak(family: str, seed: int, out: Path) -> tuple[float, float]
     wall, summary = ldpm_run(family, seed, ["--set", 'solver.scheme="explicit_dynamics"',
                                             "--set", "solver.stop_post_peak=0.9"], out)
     stress = read_curve(out / "curve.csv")["axial_stress"]
-    k = int(np.argmax(stress))
-    past = np.flatnonzero((np.arange(len(stress)) > k) & (stress < 0.98 * stress[k]))
-    row = int(past[0]) if past.size else len(stress) - 1
+    row = row_past_peak(stress)
     run = summary["wall_time_s"]
     return (wall - run) + run * (row + 1) / len(stress), wall - run
 
