@@ -129,13 +129,18 @@ RESUMABLE = ("running", "interrupted", "stopped")
 
 
 _STOP = None        # in a worker: the study's stop event
+_BUSY = False       # in a worker: a specimen is being run (guarded by _BUSY_LOCK)
+_BUSY_LOCK = threading.Lock()
 
 
 def _watch_parent(stop) -> None:
     """In a worker: exit as soon as the study's process is gone (kill -9 of the parent left
     workers writing for ~20 s, one for ever); when the study is interrupted (``stop``), stop
-    the run at its next step boundary with a checkpoint (SIGTERM to itself, which the run
-    notes), and exit after a minute in any case."""
+    a run in progress at its next step boundary with a checkpoint (SIGTERM to itself, which
+    the run notes), and exit if it has not stopped within a minute. A worker with no run is
+    left to the pool: one killed while it waits for a task dies holding the task queue's
+    lock, and the study's ``Pool.terminate`` then waits for that lock for ever (measured: a
+    study interrupted after one of its two specimens had finished hung)."""
     global _STOP
     _STOP = stop
     parent = os.getppid()
@@ -143,23 +148,44 @@ def _watch_parent(stop) -> None:
     def watch():
         while os.getppid() == parent and not stop.is_set():
             time.sleep(0.2)
-        if os.getppid() == parent:
+        if os.getppid() != parent:
+            os._exit(1)
+        with _BUSY_LOCK:
+            if not _BUSY:
+                return
             os.kill(os.getpid(), signal.SIGTERM)
-            time.sleep(60.0)
-        os._exit(1)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+            with _BUSY_LOCK:
+                if not _BUSY:
+                    return
+        os._exit(1)      # (in its run, so not holding the task queue's lock)
 
     threading.Thread(target=watch, daemon=True).start()
 
 
 def _run_one(job) -> tuple[str, int, str, dict]:
     """One specimen, isolated: any failure is its result, never the study's end."""
+    global _BUSY
     fam, seed, d = job
+    t0 = time.perf_counter()
+    with _BUSY_LOCK:
+        if _STOP is not None and _STOP.is_set():
+            return fam, seed, "not run (the study was interrupted)", {"wall_time_s": 0.0}
+        _BUSY = True
+    try:
+        return _run_specimen(fam, seed, d, t0)
+    finally:
+        with _BUSY_LOCK:
+            _BUSY = False
+
+
+def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, str, dict]:
+    """_run_one's specimen (any failure its result)."""
     from .api import run
     from .config import Case
 
-    t0 = time.perf_counter()
-    if _STOP is not None and _STOP.is_set():
-        return fam, seed, "not run (the study was interrupted)", {"wall_time_s": 0.0}
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint

@@ -358,6 +358,27 @@ def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, cap
     assert s["status"] == "finished" and s["resumed_from_step"] >= 40
 
 
+def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
+    """SIGTERM to a study one of whose two workers has finished its specimen and waits for
+    another: the study stops the other specimen with a checkpoint and exits (its idle worker
+    was once killed by its own watcher while waiting for a task, holding the pool's queue
+    lock, and the study's Pool.terminate then hung for ever)."""
+    base = IMPLEX.split("[loading]")[0]
+    (tmp_path / "fam_a.toml").write_text(base)
+    (tmp_path / "fam_b.toml").write_text(base + "[solver]\nmax_steps = 1\n")
+    study = tmp_path / "s.toml"
+    study.write_text('families = ["a", "b"]\nseeds = [1]\nprefix = "fam_"\nprocesses = 2\n'
+                     '[overrides.loading]\nkind = "compression"\n[overrides.solver]\n'
+                     'scheme = "implex"\ncontrol = "indirect"\n')
+    out = tmp_path / "o"
+    code = _kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
+                      out / "a" / "seed_1" / "curve.csv", 120, signal.SIGTERM)
+    assert code == 4
+    # b had finished before the signal (its worker idle), a was stopped in its run
+    assert _strict_json(out / "b" / "seed_1" / "summary.json")["steps"] == 1
+    assert _strict_json(out / "a" / "seed_1" / "summary.json")["status"] == "interrupted"
+
+
 def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):
     """A run at its step cap resumed: no step is left, the end is drawn from the saved
     state (the stop's checkpoint once held the end's crack openings instead: a crash)."""
