@@ -340,15 +340,26 @@ def test_a_curve_cut_mid_row_reads_up_to_the_last_whole_step(tmp_path):
     assert (c["axial_stress"] == whole["axial_stress"][:-1]).all()
 
 
-def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, capsys):
-    (tmp_path / "fam_a.toml").write_text(IMPLEX.split("[loading]")[0])
+def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int):
+    """A two-process IMPL-EX compression study of ``families`` (name: extra case text) and
+    ``seeds``, sent SIGTERM once family a's seed 1 has ``rows`` curve rows: (study file,
+    output directory, exit code)."""
+    base = IMPLEX.split("[loading]")[0]
+    for name, extra in families.items():
+        (tmp_path / f"fam_{name}.toml").write_text(base + extra)
     study = tmp_path / "s.toml"
-    study.write_text('families = ["a"]\nseeds = [1, 2]\nprefix = "fam_"\nprocesses = 2\n'
-                     '[overrides.loading]\nkind = "compression"\n[overrides.solver]\n'
-                     'scheme = "implex"\ncontrol = "indirect"\n')
+    study.write_text(f'families = {list(families)}\nseeds = {seeds}\nprefix = "fam_"\n'
+                     'processes = 2\n[overrides.loading]\nkind = "compression"\n'
+                     '[overrides.solver]\nscheme = "implex"\ncontrol = "indirect"\n'
+                     .replace("'", '"'))
     out = tmp_path / "o"
     code = _kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
-                      out / "a" / "seed_1" / "curve.csv", 40, signal.SIGTERM)
+                      out / "a" / "seed_1" / "curve.csv", rows, signal.SIGTERM)
+    return study, out, code
+
+
+def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, capsys):
+    study, out, code = _interrupted_study(tmp_path, {"a": ""}, "[1, 2]", 40)
     assert code == 4
     for seed in (1, 2):
         s = _strict_json(out / "a" / f"seed_{seed}" / "summary.json")
@@ -363,16 +374,8 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     another: the study stops the other specimen with a checkpoint and exits (its idle worker
     was once killed by its own watcher while waiting for a task, holding the pool's queue
     lock, and the study's Pool.terminate then hung for ever)."""
-    base = IMPLEX.split("[loading]")[0]
-    (tmp_path / "fam_a.toml").write_text(base)
-    (tmp_path / "fam_b.toml").write_text(base + "[solver]\nmax_steps = 1\n")
-    study = tmp_path / "s.toml"
-    study.write_text('families = ["a", "b"]\nseeds = [1]\nprefix = "fam_"\nprocesses = 2\n'
-                     '[overrides.loading]\nkind = "compression"\n[overrides.solver]\n'
-                     'scheme = "implex"\ncontrol = "indirect"\n')
-    out = tmp_path / "o"
-    code = _kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
-                      out / "a" / "seed_1" / "curve.csv", 120, signal.SIGTERM)
+    _, out, code = _interrupted_study(
+        tmp_path, {"a": "", "b": "[solver]\nmax_steps = 1\n"}, "[1]", 120)
     assert code == 4
     # b had finished before the signal (its worker idle), a was stopped in its run
     assert _strict_json(out / "b" / "seed_1" / "summary.json")["steps"] == 1
