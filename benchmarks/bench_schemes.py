@@ -8,8 +8,10 @@ circles, seed 1, frictionless platens), each run from the same lattice in one pr
 
 Each runs until the stress falls to 0.9 x its peak (the peak passed), but the one row to
 20 % post-peak. Prints a Markdown table
-(peak, its error against explicit dynamics, wall time, time ratio to explicit dynamics,
-steps, factorizations, max out-of-balance, energy residual) and writes
+(peak, its error against explicit dynamics; the time to the peak (the wall time at the
+record of the highest stress), past it (at the first record below 0.98 x it, after it) and
+of the whole run, each with its ratio to explicit dynamics'; steps, factorizations, max
+out-of-balance, energy residual) and writes
 docs/figures/schemes_speed_accuracy.png: peak error against wall time.
 Run: .venv/bin/python benchmarks/bench_schemes.py [max_newton_wall_s]
 """
@@ -23,6 +25,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import numpy as np  # noqa: E402
+from acceptance_post_peak import row_past_peak  # noqa: E402
 
 from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
 from ldpm_implicit.config import read_case  # noqa: E402
@@ -44,16 +50,25 @@ def run(lattice, case, settings: PathSettings) -> dict:
                                          Loading("compression", "frictionless")))
     system = make_system(model)
     gauge = lateral_gauge(lattice, case.aggregates.d_max)
+    stamps = []           # the wall time at each step's record, from the path's start
+
+    def stamp(*_):
+        stamps.append(time.perf_counter() - t0)
+
     t0 = time.perf_counter()
     res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
-                      lateral=gauge, masses=lumped_masses(lattice, settings.dynamics.density))
+                      lateral=gauge, masses=lumped_masses(lattice, settings.dynamics.density),
+                      on_step=stamp)
     wall = time.perf_counter() - t0
     system.destroy()
     s = curve_summary(curve_rows(res.records, lattice.height, lattice.width),
                       settings.stop_post_peak)
+    stress = np.array([r.force for r in res.records])
     return {**s, "wall": wall, "steps": res.iterations if settings.scheme ==
             "explicit_dynamics" else len(res.records), "factorizations": res.factorizations,
-            "complete": res.complete, "stop": res.stop_reason}
+            "complete": res.complete, "stop": res.stop_reason,
+            "to_peak": stamps[int(np.argmax(stress))],
+            "past_peak": stamps[row_past_peak(stress)]}
 
 
 def main() -> None:
@@ -74,17 +89,24 @@ def main() -> None:
     out = {name: run(lattice, case, s) for name, s in runs.items()}
     ref = out["explicit dynamics"]
     print(f"{lattice.n_cells} cells; to 0.9 x peak after it; reference: explicit dynamics")
-    print("| scheme | peak (MPa) | peak error | wall (s) | wall / explicit | steps | "
-          "factorizations | max out-of-balance | energy residual | complete |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("| scheme | peak (MPa) | peak error | to the peak (s) | / explicit | past it (s) | "
+          "/ explicit | wall (s) | wall / explicit | steps | factorizations | "
+          "max out-of-balance | energy residual | complete |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for name, r in out.items():
         err = r["peak_stress"] / ref["peak_stress"] - 1
         r["error"] = err
         mob = r["max_out_of_balance"]
-        print(f"| {name} | {r['peak_stress']:.2f} | {err:+.2%} | {r['wall']:.1f} | "
+        print(f"| {name} | {r['peak_stress']:.2f} | {err:+.2%} | {r['to_peak']:.2f} | "
+              f"{r['to_peak'] / ref['to_peak']:.2f} | {r['past_peak']:.2f} | "
+              f"{r['past_peak'] / ref['past_peak']:.2f} | {r['wall']:.1f} | "
               f"{r['wall'] / ref['wall']:.2f} | {r['steps']} | {r['factorizations']} | "
               f"{'-' if mob is None else f'{mob:.2%}'} | {r['energy_residual']:+.2%} | "
               f"{r['complete']} |")
+    whole = out["IMPL-EX (defaults) to 20 % post-peak"]["wall"]
+    print(f"IMPL-EX to 20 % post-peak / explicit dynamics: to its peak "
+          f"{whole / ref['to_peak']:.2f}, past it (0.98 x) {whole / ref['past_peak']:.2f}, "
+          f"to 0.9 x {whole / ref['wall']:.2f}")
     import matplotlib
 
     matplotlib.use("Agg")
