@@ -115,15 +115,22 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for name, r in out.items():
         if name == "explicit dynamics":
-            ax.axvline(r["wall"], color="k", ls="--", lw=1, label=name + " (reference)")
+            ax.axvline(r["to_peak"], color="k", ls="--", lw=1,
+                       label=name + " (reference): to its peak")
+            ax.axvline(r["wall"], color="k", ls=":", lw=1, label="... to 0.9 x peak after it")
             continue
-        ax.plot(r["wall"], abs(r["error"]) * 100, "o", label=name)
+        # filled: the time to the peak; open, joined to it: the whole run
+        (line,) = ax.plot(r["to_peak"], abs(r["error"]) * 100, "o", label=name)
+        ax.plot([r["to_peak"], r["wall"]], [abs(r["error"]) * 100] * 2, "-",
+                color=line.get_color(), lw=0.8)
+        ax.plot(r["wall"], abs(r["error"]) * 100, "o", mfc="none", color=line.get_color())
     ax.set_xscale("log")
     from matplotlib.ticker import NullFormatter, ScalarFormatter
 
     ax.xaxis.set_major_formatter(ScalarFormatter())
     ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("wall time of the run (s): to 0.9 x peak after it, or as labelled")
+    ax.set_xlabel("wall time (s): filled, to the peak; open, the whole run\n"
+                  "(to 0.9 x peak after it, or as labelled)")
     ax.set_ylabel("|peak - explicit dynamics peak| (%)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
