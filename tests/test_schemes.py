@@ -150,9 +150,12 @@ def test_implex_converges_as_its_step_is_halved():
     step control (its targets and its longest step: 386 -> 792 steps, measured) moves the
     peak by <= 1 % (measured 25.43 -> 25.30 MPa) and the stress at lateral strains of 2,
     4 and 8 x the one at the peak by <= 3 % of the peak (measured 1.9, 0.7, 0.3 %); the peak
-    agrees with explicit dynamics at a slow rate (60 axial periods per permil) to 1 %
-    (measured 25.55 MPa: -0.99 %, at the bound since the lead where increments grow lowered
-    the peaks; 25.42 MPa, -0.49 %, before).
+    agrees with explicit dynamics at a slow rate (240 axial periods per permil) to 1 %
+    (measured 25.34 MPa: -0.16 %). Both converge there (measured on 137c911): IMPL-EX with
+    its step control divided by 1, 2, 4, 8: 25.43, 25.30, 25.32, 25.29 MPa; explicit
+    dynamics at 30, 60, 120, 240 periods per permil: 25.43, 25.55, 25.43, 25.34 MPa (the
+    reference was 60 periods until 137c911, +0.8 % of rate effect, and the halved run sat at
+    -0.99 % from it).
     A step control ten times looser (no corrections) fails it: peaks of 34.4 and 36.2 MPa.
     (Seed 3. Seeds 1 and 2 of this size leave their softening branch at lateral strains
     that scatter with any step setting, with no trend in the step: seed 1's stress at 8 x
@@ -181,7 +184,7 @@ def test_implex_converges_as_its_step_is_halved():
     assert np.all(np.abs(a2 - a1) <= 0.03 * p2)
     ref, stress, _ = _follow(specimen, PathSettings(
         scheme="explicit_dynamics", stop_post_peak=0.9,
-        dynamics=DynamicsSettings(periods_per_permil=60.0)))
+        dynamics=DynamicsSettings(periods_per_permil=240.0)))
     assert abs(p2 / stress.max() - 1) <= 0.01
 
 
