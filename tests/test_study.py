@@ -92,6 +92,10 @@ def test_paper_study_files_parse():
     assert full.seeds == (1, 2, 3, 4, 5) and quick.seeds == (1,)
     assert full.overrides["loading"]["kind"] == "compression"
     assert quick.overrides["solver"]["max_wall_time"] > 0
+    # the held-out seeds run the study itself on other specimens
+    held = read_study(CASES / "paper_compression_heldout.toml")
+    assert held.families == full.families and held.overrides == full.overrides
+    assert not set(held.seeds) & set(full.seeds) and len(held.seeds) == len(full.seeds)
 
 
 def test_stiff_machine_curve_turns_snap_backs_into_drops():
