@@ -10,7 +10,7 @@ Each runs until the stress falls to 0.9 x its peak (the peak passed), but the on
 20 % post-peak. Prints a Markdown table
 (peak, its error against explicit dynamics; the time to the peak (the wall time at the
 record of the highest stress), past it (at the first record below 0.98 x it, after it) and
-of the whole run, each with its ratio to explicit dynamics'; steps, factorizations, max
+of the whole run, each also over explicit dynamics' same time; steps, factorizations, max
 out-of-balance, energy residual) and writes
 docs/figures/schemes_speed_accuracy.png: peak error against wall time.
 Run: .venv/bin/python benchmarks/bench_schemes.py [max_newton_wall_s]
