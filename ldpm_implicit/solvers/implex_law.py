@@ -117,14 +117,14 @@ def extrapolated(eps_n, de_last, de_prev, r: float, growth: float = 0.0):
     if r == 0.0:
         return eps_n
     steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
-    if growth <= 0.0:
-        return tuple(e + r * np.where(steady, d, 0.0) for e, d in zip(eps_n, de_last))
     out = []
     for e, d, dp in zip(eps_n, de_last, de_prev):
-        cap = np.abs(r * d) * growth
-        lead = np.where(steady & (np.abs(d) > np.abs(dp)),
-                        np.clip((d - dp) * (r * (1 + r) / 2), -cap, cap), 0.0)
-        out.append(e + np.where(steady, r * d + lead, 0.0))
+        step = r * d
+        if growth > 0.0:
+            cap = np.abs(step) * growth
+            step = step + np.where(np.abs(d) > np.abs(dp),
+                                   np.clip((d - dp) * (r * (1 + r) / 2), -cap, cap), 0.0)
+        out.append(e + np.where(steady, step, 0.0))
     return tuple(out)
 
 
