@@ -136,30 +136,35 @@ _BUSY_LOCK = threading.Lock()
 def _watch_parent(stop) -> None:
     """In a worker: exit as soon as the study's process is gone (kill -9 of the parent left
     workers writing for ~20 s, one for ever); when the study is interrupted (``stop``), stop
-    a run in progress at its next step boundary with a checkpoint (SIGTERM to itself, which
-    the run notes), and exit if it has not stopped within a minute. A worker with no run is
+    a run in progress at its next step boundary with a checkpoint, and exit if it has not
+    stopped within a minute.
+
+    The stop is SIGINT to itself, repeated until the run's own handler (which notes it and
+    stops at a step boundary) takes it: the worker ignores SIGINT outside a run's path, so a
+    signal that comes while a specimen is being generated or its outputs written is not
+    lost and does not end the worker (a SIGTERM there killed it, the pool started another,
+    and the study waited 90 s for the lost specimen's result: measured under load). SIGTERM
+    stays lethal: it is how ``Pool.terminate`` ends the workers. A worker with no run is
     left to the pool: one killed while it waits for a task dies holding the task queue's
-    lock, and the study's ``Pool.terminate`` then waits for that lock for ever (measured: a
-    study interrupted after one of its two specimens had finished hung)."""
+    lock, and ``Pool.terminate`` then waits for that lock for ever (measured: a study
+    interrupted after one of its two specimens had finished hung)."""
     global _STOP
     _STOP = stop
     parent = os.getppid()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
     def watch():
         while os.getppid() == parent and not stop.is_set():
             time.sleep(0.2)
         if os.getppid() != parent:
             os._exit(1)
-        with _BUSY_LOCK:
-            if not _BUSY:
-                return
-            os.kill(os.getpid(), signal.SIGTERM)
         deadline = time.monotonic() + 60.0
         while time.monotonic() < deadline:
-            time.sleep(0.2)
             with _BUSY_LOCK:
                 if not _BUSY:
                     return
+                os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.2)
         os._exit(1)      # (in its run, so not holding the task queue's lock)
 
     threading.Thread(target=watch, daemon=True).start()

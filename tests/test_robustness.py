@@ -382,6 +382,24 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     assert _strict_json(out / "a" / "seed_1" / "summary.json")["status"] == "interrupted"
 
 
+def test_a_study_worker_stopped_outside_a_run_lives_on():
+    """A study worker whose specimen is busy outside its run's path (generation, outputs)
+    when the study is interrupted: its watcher's stop signal must not end the worker (a
+    SIGTERM there did: the pool replaced it and the study waited 90 s for the lost result)."""
+    code = ("import multiprocessing, time\n"
+            "import importlib\n"
+            "study = importlib.import_module('ldpm_implicit.study')\n"
+            "stop = multiprocessing.get_context('spawn').Event()\n"
+            "study._watch_parent(stop)\n"
+            "study._BUSY = True\n"
+            "stop.set()\n"
+            "time.sleep(1.0)\n"      # the watcher signals every 0.2 s meanwhile
+            "print('alive')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "alive", (r.returncode, r.stderr)
+
+
 def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):
     """A run at its step cap resumed: no step is left, the end is drawn from the saved
     state (the stop's checkpoint once held the end's crack openings instead: a crash)."""
