@@ -1,7 +1,9 @@
 """Assembly per Newton iteration against one factorization, and each factor package's time.
 
 For the paper specimen (circles) and a 4 x 4 larger (16 x area) one, LDPM law at a strained
-state: facet-law pass + internal force + tangent assembly, vs factorization + solve.
+state: facet-law pass + internal force + tangent assembly, vs factorization + solve; and the
+tangent's values by the compiled kernel (ldpm_implicit/mechanics/kernels.py) against the same
+sum in numpy (batched matmul and a bincount into the slots), timed alternately.
 Run: .venv/bin/python benchmarks/bench_assembly.py
 """
 
@@ -48,10 +50,38 @@ def best(fn, repeats=5):
 def main() -> None:
     print("| specimen | DOFs | points | assembly: force + tangent (s) | iteration: strains + "
           "facet law + assembly (s) | factorization + solve (s) | assembly / factorization | "
-          "per package: factor + solve (s) |")
-    print("|---|---|---|---|---|---|---|---|")
+          "per package: factor + solve (s) | tangent values: numpy / kernel (ms) |")
+    print("|---|---|---|---|---|---|---|---|---|")
     for scale in (1, 2, 4):
         print(measure(scale))
+
+
+def numpy_tangent_values(asm, D):
+    """The tangent's CSR values as the kernel sums them, in numpy (its form until the
+    kernel): K_e = w B^T (D_2x2 B + D_V G) by batched matmul, summed by bincount."""
+    DB = D[:, :, :2] @ asm._B
+    DB += D[:, :, 2:3] * asm._G[:, None, :]
+    Ke = asm._wBt @ DB
+    return np.bincount(asm._slot, Ke.reshape(-1), asm._nslots + 1)[:-1]
+
+
+def tangent_ab(asm, D, rounds: int = 20, calls: int = 50) -> tuple[float, float]:
+    """Best per-call time (s) of the numpy sum and of the kernel, in alternating rounds."""
+    from ldpm_implicit.mechanics.kernels import tangent_values
+
+    Dc = np.ascontiguousarray(D)
+    kernel = lambda: tangent_values(Dc, asm._B, asm._G, asm._wBt, asm._slot,  # noqa: E731
+                                    asm._nslots)
+    if not np.allclose(kernel(), numpy_tangent_values(asm, D), rtol=1e-12, atol=1e-9):
+        raise AssertionError("the kernel's tangent is not numpy's")
+    a, b = [], []
+    for _ in range(rounds):
+        for times, fn in ((a, lambda: numpy_tangent_values(asm, D)), (b, kernel)):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                fn()
+            times.append((time.perf_counter() - t0) / calls)
+    return min(a), min(b)
 
 
 def measure(scale: int) -> str:
@@ -88,10 +118,12 @@ def measure(scale: int) -> str:
         per_package[package] = best(factor_and_solve, 3)
         solver.destroy()
     t_fac = per_package[default_package(asm.n_free)]
+    t_np, t_kernel = tangent_ab(asm, res.tangent)
     pk = ", ".join(f"{k} {v:.3f}" for k, v in per_package.items())
     system.destroy()
     return (f"| circles {150 * scale} x {300 * scale} | {asm.n_free} | {model.kin.n_points} | "
-            f"{t_asm:.4f} | {t_iter:.4f} | {t_fac:.4f} | {t_asm / t_fac:.2f} | {pk} |")
+            f"{t_asm:.4f} | {t_iter:.4f} | {t_fac:.4f} | {t_asm / t_fac:.2f} | {pk} | "
+            f"{1e3 * t_np:.2f} / {1e3 * t_kernel:.2f} |")
 
 
 if __name__ == "__main__":

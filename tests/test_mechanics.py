@@ -182,6 +182,29 @@ def _elastic_system(lattice):
     return system, D
 
 
+def test_the_compiled_tangent_is_the_sum_of_the_element_matrices(small_lattice):
+    """The tangent's kernel against K = sum_p w_p B_p^T (D_p[:, :2] B_p + D_p[:, 2] G_p) summed
+    densely in numpy, for material tangents with every entry set (unsymmetric, with the
+    volumetric column), the prescribed DOFs dropped: to rounding."""
+    model = build_model(small_lattice, P, Loading("compression", "frictionless"))
+    system = make_system(model)
+    asm, kin = system.assembler, model.kin
+    rng = np.random.default_rng(5)
+    D = rng.normal(size=(kin.n_points, 2, 3)) * P.E0
+    asm.tangent(D)
+    B, G = kin.B, kin.G[kin.point_facet]
+    Ke = kin.weight[:, None, None] * np.transpose(B, (0, 2, 1)) @ (
+        D[:, :, :2] @ B + D[:, :, 2:3] * G[:, None, :])
+    dofs = kin.dofs
+    K = np.zeros((kin.n_dofs, kin.n_dofs))
+    np.add.at(K, (dofs[:, :, None], dofs[:, None, :]), Ke)
+    K = K[np.ix_(asm.free, asm.free)]
+    A = asm.A.convert("dense").getDenseArray()
+    assert np.abs(A - K).max() <= 1e-12 * np.abs(K).max()
+    assert np.abs(A).max() > 0.1 * np.abs(K).max()
+    system.destroy()
+
+
 def test_a_new_tangent_is_factorised_afresh(small_lattice):
     """On one rank the tangent is written into the matrix's own arrays in place: the next
     solve must factorise the new values (a stale factorisation would give the same x), and

@@ -145,11 +145,11 @@ class Assembler:
     def tangent(self, D: np.ndarray) -> None:
         """Fill the free-free tangent from this rank's material tangents D (p, 2, 3)."""
         PETSc = _petsc()
-        # K_e = w B^T (D_2x2 B + D_V G): batched matmul beats einsum on these tiny axes
-        DB = D[:, :, :2] @ self._B
-        DB += D[:, :, 2:3] * self._G[:, None, :]
-        Ke = self._wBt @ DB                                     # (p, 6, 6)
-        data = np.bincount(self._slot, Ke.reshape(-1), self._nslots + 1)[:-1]
+        from .kernels import tangent_values     # (numba: imported at the first tangent)
+
+        # K_e = w B^T (D_2x2 B + D_V G), summed into the slots (numpy took 5 x as long)
+        data = tangent_values(np.ascontiguousarray(D, dtype=float), self._B, self._G,
+                              self._wBt, self._slot, self._nslots)
         if self._values is not None:
             # (one rank: this rank's slots are the pattern's entries in CSR order)
             state = self.A.stateGet()
