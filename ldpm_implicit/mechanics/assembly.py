@@ -144,9 +144,9 @@ class Assembler:
     # ------------------------------------------------------------------ tangent
     def tangent(self, D: np.ndarray) -> None:
         """Fill the free-free tangent from this rank's material tangents D (p, 2, 3)."""
-        PETSc = _petsc()
-        from .kernels import tangent_values     # (numba: imported at the first tangent)
+        from .kernels import tangent_values  # (numba: imported at the first tangent)
 
+        PETSc = _petsc()
         # K_e = w B^T (D_2x2 B + D_V G), summed into the slots (numpy took 5 x as long)
         data = tangent_values(np.ascontiguousarray(D, dtype=float), self._B, self._G,
                               self._wBt, self._slot, self._nslots)
