@@ -147,9 +147,11 @@ SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
 
 def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
-    step control (its targets and its longest step: 386 -> 792 steps, measured) moves the
-    peak by <= 1 % (measured 25.43 -> 25.30 MPa) and the stress at lateral strains of 2,
-    4 and 8 x the one at the peak by <= 3 % of the peak (measured 1.9, 0.7, 0.3 %); the peak
+    step control (its targets and its longest step) takes more steps to the peak (at least
+    1.2 x: where the error sets the step, it goes as sqrt(target) for an error ~ step^2,
+    so about sqrt 2 x; measured 117 -> 154 on 793926c), moves the peak by <= 1 % (measured
+    25.43 -> 25.30 MPa) and the stress at lateral strains of 2, 4 and 8 x the one at the
+    peak by <= 3 % of the peak (measured 2.0, 0.8, 0.0 % on 793926c); the peak
     agrees with explicit dynamics at a slow rate (240 axial periods per permil) to 1 %
     (measured 25.34 MPa: -0.16 %). Both converge there (measured on 137c911): IMPL-EX with
     its step control divided by 1, 2, 4, 8: 25.43, 25.30, 25.32, 25.29 MPa; explicit
@@ -177,9 +179,11 @@ def test_implex_converges_as_its_step_is_halved():
         assert "post-peak target" in res.stop_reason, res.stop_reason
         k = int(np.argmax(stress))
         at = [np.interp(m * lateral[k], lateral[k:], stress[k:]) for m in (2, 4, 8)]
-        out.append((stress[k], np.array(at), len(stress)))
+        out.append((stress[k], np.array(at), k))
+    # (the steps to the peak: past it the count is the branch's, 368 -> 489 on one machine
+    # and 386 -> 792 on another, the same code)
     (p1, a1, n1), (p2, a2, n2) = out
-    assert n2 > 1.5 * n1
+    assert n2 > 1.2 * n1
     assert abs(p2 / p1 - 1) <= 0.01
     assert np.all(np.abs(a2 - a1) <= 0.03 * p2)
     ref, stress, _ = _follow(specimen, PathSettings(
