@@ -23,21 +23,14 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from bench_schemes import run  # noqa: E402
+from bench_schemes import run, specimen  # noqa: E402
 
-from ldpm_implicit.config import read_case  # noqa: E402
-from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
-from ldpm_implicit.solvers.driver import PathSettings  # noqa: E402
 from ldpm_implicit.solvers.implex import ImplexSettings  # noqa: E402
-from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 6
-    case = read_case(ROOT / "cases" / "paper_circles.toml")
-    meso, _ = generate_mesostructure(case)
-    lattice = tessellate(case, meso)
-    base = PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
+    case, lattice, base = specimen()
     ref = run(lattice, case, replace(base, scheme="explicit_dynamics"))
     target = ImplexSettings().target
     print(f"explicit dynamics: to its peak {ref['to_peak']:.2f} s, peak "

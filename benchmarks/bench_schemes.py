@@ -71,12 +71,17 @@ def run(lattice, case, settings: PathSettings) -> dict:
             "past_peak": stamps[row_past_peak(stress)]}
 
 
+def specimen():
+    """The benchmark's case, its lattice and the settings every row starts from (lateral
+    control, to 0.9 x the peak after it)."""
+    case = read_case(ROOT / "cases" / "paper_circles.toml")
+    lattice = tessellate(case, generate_mesostructure(case)[0])
+    return case, lattice, PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
+
+
 def main() -> None:
     newton_cap = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
-    case = read_case(ROOT / "cases" / "paper_circles.toml")
-    meso, _ = generate_mesostructure(case)
-    lattice = tessellate(case, meso)
-    base = PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
+    case, lattice, base = specimen()
     runs = {"explicit dynamics": replace(base, scheme="explicit_dynamics")}
     for target in (0.004, 0.002, 0.001):
         runs[f"IMPL-EX, target {target:.1%}"] = replace(
