@@ -6,9 +6,9 @@ The runs differ only in the step control's error target, multiplied by 1 + k 1e-
 the default): every step length moves in its last digits, as another CPU, BLAS or summation
 order moves it. Up to the peak such runs agree; past it each may take another branch through
 its local snap-backs, so its time to 20 % post-peak is a sample of a spread, not one number.
-Prints one row per run (wall, the ratio to explicit dynamics' time to its peak, steps,
-factorizations, ms per factorization, the lateral strain at the end, energy residual) and the
-median and range of the ratio.
+Prints one row per run (peak, its time over explicit dynamics' time to its peak, wall to
+20 %, its ratio to that time, steps, factorizations, ms per factorization, energy residual,
+whether it reached 20 %) and the median and range of the ratio.
 Run: .venv/bin/python benchmarks/bench_rounding_spread.py [n_runs (default 6)]
 """
 
