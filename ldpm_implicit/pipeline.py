@@ -223,7 +223,8 @@ def path_settings(case: Case):
                         scheme=sc.scheme,
                         implex=ImplexSettings(
                             tolerance=sc.implex_tolerance, target=sc.implex_target,
-                            softening_target=sc.implex_softening_target),
+                            softening_target=sc.implex_softening_target,
+                            balance=sc.implex_balance),
                         dynamics=DynamicsSettings(damping=sc.damping,
                                                   periods_per_permil=sc.periods_per_permil))
 
@@ -277,7 +278,11 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     book = resume["book"] if resume else {"entries": [], "snap": {"peak": (-np.inf, None, None),
                                                                   "last": (None, None)}}
     head = {**base, "law": "ldpm", "loading": dataclasses.asdict(load), "control": sc.control,
-            "scheme": sc.scheme, "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
+            "scheme": sc.scheme,
+            # what max_out_of_balance measures (docs/solvers.md): each DOF's residual, or
+            # the cells' moments over their radii of gyration (IMPL-EX's "forces")
+            "out_of_balance_measure": sc.implex_balance if sc.scheme == "implex" else "dofs",
+            "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
             "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
             "resumed_from_step": resume["loop_step"] if resume else None}
     series = rd.path / "series"

@@ -34,6 +34,7 @@ class Model:
     load_direction: np.ndarray     # (n_dofs,) prescribed displacement per unit load factor
     top_v_dof: int
     elastic: bool = False          # elastic-only facets (eq 22-23)
+    gyration_radius: np.ndarray | None = None   # (n_cells,) mm (``gyration_radii``)
 
     @property
     def n_dofs(self) -> int:
@@ -55,7 +56,24 @@ def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = 
     direction = np.zeros(kin.n_dofs)
     direction[top + 1] = loading.sign
     return Model(kin, params, _tension_constants(params, lattice.lij[kin.point_facet]),
-                 platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic)
+                 platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic,
+                 gyration_radii(lattice))
+
+
+def gyration_radii(lattice) -> np.ndarray:
+    """(n_cells,) rho = sqrt(A / 2 pi) (mm): the radius of gyration of a disc of each cell's
+    area A, the one its lumped polar moment has (explicit_dynamics.lumped_masses)."""
+    return np.sqrt(lattice.cell_area / (2.0 * np.pi))
+
+
+def force_weights(model: Model) -> np.ndarray:
+    """(n_dofs,) factors that make a residual a force (N/mm): 1 for u and v, 1 / rho for a
+    cell's rotation (its moment, N mm/mm, over its radius of gyration: the force at that arm
+    that makes it), 1 for the platens' rotations (prescribed)."""
+    w = np.ones(model.n_dofs)
+    n = len(model.gyration_radius)
+    w[2:3 * n:3] = 1.0 / model.gyration_radius
+    return w
 
 
 def force_controlled(model: Model) -> Model:

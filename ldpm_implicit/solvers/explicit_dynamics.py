@@ -205,11 +205,12 @@ class Passage:
 
 def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
           energy: Energy, scale: float, tolerance: float, height: float,
-          damping: float = 0.5, max_periods: float = 40.0, density: float = 2.4e-9
-          ) -> Passage:
+          damping: float = 0.5, max_periods: float = 40.0, density: float = 2.4e-9,
+          weight: np.ndarray | None = None) -> Passage:
     """A dynamic passage at a fixed platen: from (q, its committed state), damped explicit
     dynamics of the cells (lumped ``masses``, mass damping ``damping`` x critical at the first
-    axial mode) until ||f_int||_inf over the cells' DOFs <= tolerance x scale, or for at most
+    axial mode) until ||f_int||_inf over the cells' DOFs (times ``weight``, the (n_dofs,)
+    factors of implex_law.balance_weights, if given) <= tolerance x scale, or for at most
     ``max_periods`` axial periods. Each explicit step is committed and its work added to
     ``energy`` (the platen does none); the kinetic energy left at the end is taken by the
     damping too (the quasi-static path resumes at rest). Where a step of a quasi-static
@@ -228,7 +229,8 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
     lam = float(f_int[driven] * f_hat[driven])
     work = 0.0
     n, n_max = 0, int(max_periods * period / dt)
-    err = float(np.max(np.abs(f_int[dyn]))) / scale
+    wd = 1.0 if weight is None else weight[dyn]
+    err = float(np.max(np.abs(f_int[dyn] * wd))) / scale
     while err > tolerance and n < n_max:
         v_new = v + dt * (minv * (-f_int) - c_damp * v * (minv > 0))
         v_new[driven] = 0.0
@@ -240,6 +242,6 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
                 f_hat)
         system.state = res.state
         q, v, f_int, lam, n = q_new, v_new, f_new, lam_new, n + 1
-        err = float(np.max(np.abs(f_int[dyn]))) / scale
+        err = float(np.max(np.abs(f_int[dyn] * wd))) / scale
     work += 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
     return Passage(q, lam, f_int, system.state, n, err, work)

@@ -45,7 +45,7 @@ from .energy import (
     elastic_energy,
     snapshot_energy,
 )
-from .implex_law import chords, correct, extrapolated, linear_step, own_error
+from .implex_law import balance_weights, chords, correct, extrapolated, linear_step, own_error
 from .implex_passage import dynamic_passage
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
@@ -90,6 +90,10 @@ class ImplexSettings:
     #                                  any shortening, kept at its length if they bring it
     #                                  within
     grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
+    balance: str = "dofs"            # the out-of-balance measure: "dofs" (each DOF's residual,
+    #                                  a cell's moment in N mm/mm) or "forces" (the moments
+    #                                  over the cells' radii of gyration; docs/solvers.md,
+    #                                  "The out-of-balance of the rotations")
 
 
 def implex_path(system: System, settings, height: float, width: float,
@@ -164,6 +168,9 @@ class ImplexScheme:
                     else tau0)
         self.c = fh
         self.floor = 1e-3 * model.params.sigma_t * width
+        # the out-of-balance measure's factors, all DOFs and the free ones (None: as they are)
+        self.weight_all = balance_weights(system, self.ix.balance)
+        self.weight = None if self.weight_all is None else self.weight_all[asm.free]
         self.energy = Energy(npts)
         self.records, self.failures = [], []
         self.eps_n = asm.strains(self.q)
@@ -212,7 +219,7 @@ class ImplexScheme:
             q_new, lam_new, f_new, res, err, Dq, zero = linear_step(
                 system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r,
                                             ix.extrapolate_growth), tau,
-                c, scale, floor, carry, ix.min_stiffness, chord=chord)
+                c, scale, floor, carry, ix.min_stiffness, chord=chord, weight=self.weight)
             self.factorizations += 1
             # past the peak the error of a plateau step hardly depends on its length (a
             # paper circles specimen at 0.48 x peak: 1.0-1.6 % for 0.25-16 x the step,
@@ -223,7 +230,7 @@ class ImplexScheme:
                     and np.isfinite(err) and (self.trusted or self.over_run >= 2)):
                 tried_first = True
                 *best, n = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale,
-                                   floor, chord)
+                                   floor, chord, self.weight)
                 self.factorizations += n
                 self.corrections += n
                 if best[4] <= ix.tolerance:
@@ -242,7 +249,7 @@ class ImplexScheme:
             # the extrapolation may be what failed (a snap-back's last increment is large
             # against its control step): the same step linearised at the committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
-                              ix.min_stiffness, chord=chord)
+                              ix.min_stiffness, chord=chord, weight=self.weight)
             self.factorizations += 1
             if alt[4] < err or not np.isfinite(err):
                 q_new, lam_new, f_new, res, err, Dq, zero = alt
@@ -257,7 +264,8 @@ class ImplexScheme:
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
             q_new, lam_new, f_new, res, err, n = correct(system, q_new, lam_new, f_new, res,
-                                                          err, c, ix, scale, floor, chord)
+                                                          err, c, ix, scale, floor, chord,
+                                                          self.weight)
             self.factorizations += n
             self.corrections += n
             zero = None                   # the corrections' error is all the step's
@@ -286,7 +294,8 @@ class ImplexScheme:
                 + ": the path diverged (incomplete)")
         own = err
         if self.passed_peak and zero is not None and passage is None:
-            own = min(err, own_error(system, q, lam, zero, r_n, f_new, lam_new, scale, floor))
+            own = min(err, own_error(system, q, lam, zero, r_n, f_new, lam_new, scale, floor,
+                                     self.weight))
         return _Step(q_new, lam_new, f_new, res, err, Dq, passage, own)
 
     # ---- book the step: energies, the marks, the history

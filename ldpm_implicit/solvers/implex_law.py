@@ -144,18 +144,39 @@ def chords(system: System, de_last, de_prev, ds_last, min_stiffness: float = 0.0
             np.clip(kT, lo * p.alpha * p.E0, p.alpha * p.E0))
 
 
-def out_of_balance(residual: np.ndarray, lam: float, scale: float, floor: float) -> float:
-    """||residual||_inf (N/mm, the free DOFs' f_int - lambda f_hat) over the largest platen
-    force so far (``scale``), the current one, or ``floor``: a step's error."""
+def out_of_balance(residual: np.ndarray, lam: float, scale: float, floor: float,
+                   weight: np.ndarray | None = None) -> float:
+    """||residual||_inf (the free DOFs' f_int - lambda f_hat: N/mm, and N mm/mm for the
+    rotations) over the largest platen force so far (``scale``), the current one, or
+    ``floor``: a step's error. weight: the free DOFs' factors of ``balance_weights`` (None:
+    the residual as it is)."""
+    if weight is not None:
+        residual = residual * weight
     return float(np.max(np.abs(residual), initial=0.0)) / max(scale, abs(lam), floor)
 
 
+def balance_weights(system: System, measure: str) -> np.ndarray | None:
+    """The (n_dofs,) factors of the out-of-balance measure (``ImplexSettings.balance``):
+    None for "dofs" (each DOF's residual as it is: a cell's moment in N mm/mm against forces
+    in N/mm, so it counts rho = 2-5 mm times the force at its radius of gyration that makes
+    it); model.force_weights for "forces" (moments over rho; docs/solvers.md, "The
+    out-of-balance of the rotations")."""
+    if measure == "dofs":
+        return None
+    if measure == "forces":
+        from ..mechanics.model import force_weights
+
+        return force_weights(system.model)
+    raise ValueError(f"balance = {measure!r}: expected 'dofs' or 'forces'")
+
+
 def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=None,
-                 min_stiffness: float = 0.0, chord=None):
+                 min_stiffness: float = 0.0, chord=None, weight=None):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
     (q, lam, f_int, response, out-of-balance / scale, Dq, (Dq0, Dl0)); Dq0, Dl0: the
-    solution of the same solve at tau = 0 (a zero-length step). chord: as linear_law's."""
+    solution of the same solve at tau = 0 (a zero-length step). chord: as linear_law's;
+    weight: the free DOFs' of ``balance_weights``."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
@@ -176,7 +197,7 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     q_new[free] += Dq
     f_new, res = law_at(system, q_new)      # (its tangent: for the corrections, if any)
     lam_new = lam + Dl
-    err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
+    err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor, weight)
     l0 = -float(c @ a0) / cb
     return q_new, lam_new, f_new, res, err, Dq, (a0 + l0 * b, l0)
 
@@ -188,10 +209,11 @@ def law_at(system: System, q):
 
 
 def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor,
-            chord=None):
+            chord=None, weight=None):
     """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
     constraint held (c . dq = 0), S the step's positive stiffness at the iterate (chord: as
-    linear_law's); returns the best iterate, its error and the number of factorizations."""
+    linear_law's; weight: as linear_step's); returns the best iterate, its error and the
+    number of factorizations."""
     asm = system.assembler
     free, fh = asm.free, system.model.load_direction[asm.free]
     best = (q, lam, f, res, err)
@@ -213,7 +235,7 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
         # law's cost is most of an iteration's)
         f, res = law_at(system, q)
         law = res
-        err = out_of_balance(f[free] - lam * fh, lam, scale, floor)
+        err = out_of_balance(f[free] - lam * fh, lam, scale, floor, weight)
         if not np.isfinite(err):
             break
         if err < best[4]:
@@ -223,7 +245,8 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
     return (*best, n)
 
 
-def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor) -> float:
+def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor,
+              weight=None) -> float:
     """A step's own error past the peak: its out-of-balance less what a step of zero length
     (the same solve at tau = 0, ``zero`` = (Dq0, Dl0) from ``linear_step``: one more law
     evaluation, no factorization) leaves where it leaves the last out-of-balance ``r_n`` as
@@ -240,4 +263,5 @@ def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor) -
     r0 = respond(system, q0, "none")[0][free] - (lam + dl0) * fh
     r_new = f_new[free] - lam_new * fh
     unmoved = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
-    return out_of_balance(np.where(unmoved, r_new - r0, r_new), lam_new, scale, floor)
+    return out_of_balance(np.where(unmoved, r_new - r0, r_new), lam_new, scale, floor,
+                          weight)

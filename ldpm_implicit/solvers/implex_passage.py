@@ -46,11 +46,13 @@ def dynamic_passage(scheme, q: np.ndarray, lam: float, q_new: np.ndarray, err: f
     scheme.jump_work += energy.external - energy.internal - before
     system.state = res.state
     passage = relax(system, q_new, f_new, scheme.masses, energy, scale, ix.target,
-                    scheme.height, density=scheme.settings.dynamics.density)
+                    scheme.height, density=scheme.settings.dynamics.density,
+                    weight=scheme.weight_all)
     if passage.error <= ix.diverged:       # marked; the next steps correct the rest
         scheme.damping_work += passage.damping_work
         scheme.evaluations += passage.steps
         q_new, lam_new, f_new = passage.q, passage.lam, passage.f_int
         res = SimpleNamespace(state=passage.state)
-        err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor)
+        err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor,
+                             scheme.weight)
     return q_new, lam_new, f_new, res, err, passage

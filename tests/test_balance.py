@@ -1,0 +1,105 @@
+"""The out-of-balance measures of IMPL-EX ([solver] implex_balance, docs/solvers.md, "The
+out-of-balance of the rotations"): each step's reported out-of-balance is the measure of the
+residual the committed state leaves, recomputed here from its stresses."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ldpm_implicit.cli import main
+
+CASE = {"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
+        "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
+
+
+def _steps(balance: str):
+    """60 IMPL-EX steps of a small compression specimen under lateral control: (records, the
+    residual of each committed state at the free DOFs, the scale of each step's measure,
+    the model, the free DOFs)."""
+    from ldpm_implicit.cases_lib import lateral_gauge
+    from ldpm_implicit.config import parse_case
+    from ldpm_implicit.geometry import generate_mesostructure
+    from ldpm_implicit.mechanics.loading import Loading
+    from ldpm_implicit.mechanics.model import build_model, force_controlled
+    from ldpm_implicit.solvers.driver import PathSettings, follow_path
+    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
+    from ldpm_implicit.solvers.implex import ImplexSettings
+    from ldpm_implicit.solvers.static import make_system
+    from ldpm_implicit.tessellation import tessellate
+
+    case = parse_case(CASE)
+    lattice = tessellate(case, generate_mesostructure(case)[0])
+    model = force_controlled(build_model(lattice, case.material.params,
+                                         Loading("compression", "frictionless")))
+    system = make_system(model)
+    asm = system.assembler
+    free, fh = asm.free, model.load_direction[asm.free]
+    gauge = lateral_gauge(lattice, case.aggregates.d_max)
+    residuals = []
+
+    def on_step(rec, q, state):
+        f = asm.internal_force(state.sigma_N, state.sigma_T)
+        residuals.append(f[free] - rec.force * fh)
+
+    settings = PathSettings(control="indirect", scheme="implex", max_steps=60,
+                            implex=replace(ImplexSettings(), balance=balance))
+    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
+                      lateral=gauge, on_step=on_step,
+                      masses=lumped_masses(lattice, 2.4e-9))
+    system.destroy()
+    force = np.array([r.force for r in res.records])
+    floor = 1e-3 * model.params.sigma_t * lattice.width
+    scale = np.maximum(np.maximum.accumulate(np.abs(force)), floor)
+    return res.records, np.array(residuals), scale, model, free, lattice
+
+
+@pytest.mark.parametrize("balance", ["dofs", "forces"])
+def test_each_step_reports_the_measure_of_its_committed_residual(balance):
+    records, r, scale, model, free, lattice = _steps(balance)
+    reported = np.array([rec.out_of_balance for rec in records])
+    moment = free % 3 == 2          # the cells' rotations (the platens' are prescribed)
+    rho = np.sqrt(lattice.cell_area / (2 * np.pi))[free[moment] // 3]
+    forces = np.abs(r).copy()
+    forces[:, moment] /= rho
+    measure = np.abs(r) if balance == "dofs" else forces
+    assert reported == pytest.approx(measure.max(axis=1) / scale, rel=1e-9, abs=1e-15)
+    # the rotations count: in mm a moment is rho (2-5 mm here) x the force at its radius
+    # of gyration that makes it, and it is the largest residual of some of these steps
+    # (if they were not, both measures would agree everywhere)
+    assert np.any(np.abs(r).max(axis=1) > 1.5 * forces.max(axis=1))
+
+
+def test_the_radius_of_gyration_is_the_lumped_polar_moments():
+    from ldpm_implicit.config import parse_case
+    from ldpm_implicit.geometry import generate_mesostructure
+    from ldpm_implicit.mechanics.model import gyration_radii
+    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
+    from ldpm_implicit.tessellation import tessellate
+
+    case = parse_case(CASE)
+    lattice = tessellate(case, generate_mesostructure(case)[0])
+    m = lumped_masses(lattice, 2.4e-9)
+    n = lattice.n_cells
+    assert gyration_radii(lattice) == pytest.approx(np.sqrt(m[2:3 * n:3] / m[0:3 * n:3]),
+                                                    rel=1e-12)
+
+
+def test_the_summary_names_its_measure(tmp_path, capsys):
+    text = ('seed = 3\n[specimen]\nwidth = 30.0\nheight = 60.0\n[aggregates]\nd_min = 4.0\n'
+            'd_max = 8.0\nfraction = 0.36\n[loading]\nkind = "compression"\n'
+            'platens = "frictionless"\n[solver]\ncontrol = "indirect"\nscheme = "implex"\n'
+            'max_steps = 5\n')
+    path = tmp_path / "case.toml"
+    path.write_text(text + 'implex_balance = "forces"\n')
+    main(["run", str(path), "-o", str(tmp_path / "o"), "-q"])   # stops at max_steps
+    capsys.readouterr()
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["out_of_balance_measure"] == "forces"
+    path.write_text(text + 'implex_balance = "moments"\n')
+    assert main(["run", str(path), "-o", str(tmp_path / "bad"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "[solver] implex_balance" in err[0]
