@@ -8,8 +8,11 @@ fell below 0.2 x its committed one: a cracked facet that carried friction's shea
 sigma_s at sigma_N = 0, eq 42) and opens onto its damaged tensile boundary
 (docs/theory.md, "Friction's shear at an opening crack").
 
-Prints a Markdown table of the classes (count, share) and, for the opening class, the
-median committed shear and opening strain. Instruments the solve (it wraps
+Prints a Markdown table of the classes (count, share); how often the largest residual entry
+is a cell's moment, and how many of the failed solves the "forces" measure of
+[solver] implex_balance would have within the tolerance (docs/solvers.md, "The
+out-of-balance of the rotations"); for the opening class, the median committed shear and
+opening strain. Instruments the solve (it wraps
 implex_law.linear_step); the run itself is the one `ldpm run` makes.
 Run: .venv/bin/python benchmarks/step_failures.py [family seed]   (default: ellipses_2 12)
 """
@@ -29,7 +32,11 @@ import ldpm_implicit.solvers.implex as implex  # noqa: E402
 from ldpm_implicit import pipeline  # noqa: E402
 from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
 from ldpm_implicit.config import read_case  # noqa: E402
-from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
+from ldpm_implicit.mechanics.model import (  # noqa: E402
+    build_model,
+    force_controlled,
+    force_weights,
+)
 from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
 from ldpm_implicit.solvers.implex_law import linear_law  # noqa: E402
 from ldpm_implicit.solvers.static import make_system  # noqa: E402
@@ -53,6 +60,17 @@ def scheme_for(family: str, seed: int):
     scheme = implex.ImplexScheme(system, settings, lattice.height, lattice.width, gauge,
                                  gauge, lumped_masses(lattice, settings.dynamics.density))
     return scheme, settings, lattice
+
+
+def moments(scheme, out) -> tuple[bool, float]:
+    """Whether a solve's largest residual entry is a cell's moment, and its out-of-balance with
+    the moments over the cells' radii of gyration (implex_balance = "forces") as a fraction of
+    its own (the default measure's)."""
+    system = scheme.system
+    free = system.assembler.free
+    r = np.abs(out[2][free] - out[1] * scheme.fh)
+    w = force_weights(system.model)[free]
+    return bool(free[np.argmax(r)] % 3 == 2), float(np.max(r * w) / np.max(r))
 
 
 def classify(scheme, lattice, eps_star, out, chord, min_stiffness) -> tuple[str, tuple]:
@@ -80,6 +98,7 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
     plain = implex.linear_step
     classes: Counter = Counter()
     opening = []
+    largest = []          # (largest entry a moment, the out-of-balance in "forces")
     solves = [0]
 
     def instrumented(system, q, lam, eps_star, tau, c, scale, floor, carry=None,
@@ -91,6 +110,8 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
             if np.isfinite(out[4]) and out[4] > tol:
                 name, detail = classify(scheme, lattice, eps_star, out, chord, min_stiffness)
                 classes[name] += 1
+                rotation, share = moments(scheme, out)
+                largest.append((rotation, share * out[4]))
                 if detail:
                     opening.append(detail)
         return out
@@ -109,6 +130,11 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
     print("|---|---|---|")
     for name, n in classes.most_common():
         print(f"| {name} | {n} | {n / failed:.0%} |")
+    rotation, forces = np.array(largest).T
+    print(f"\nthe largest residual entry a cell's moment: {rotation.mean():.0%} of the failed "
+          f"solves; with the moments over the cells' radii of gyration (implex_balance = "
+          f"\"forces\") {np.mean(forces <= tol):.0%} of them within the tolerance (their "
+          f"out-of-balance: median {np.median(forces):.2%})")
     if opening:
         shear, strain = np.array(opening).T
         p = scheme.system.model.params
