@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from ..mechanics.facet_law import tensile_boundary
-from ..mechanics.model import TANGENT_FLOOR, evaluate
+from ..mechanics.model import TANGENT_FLOOR, evaluate, force_weights
 from .linear import SolverError
 from .static import System, respond, solve_free
 
@@ -164,8 +164,6 @@ def balance_weights(system: System, measure: str) -> np.ndarray | None:
     if measure == "dofs":
         return None
     if measure == "forces":
-        from ..mechanics.model import force_weights
-
         return force_weights(system.model)
     raise ValueError(f"balance = {measure!r}: expected 'dofs' or 'forces'")
 
