@@ -131,7 +131,8 @@ class SolverConfig:
     implex_tolerance (the out-of-balance force a step may leave unmarked, x the peak force)
     and implex_target (the step length aims at this one; implex_softening_target past the
     peak, below 0.9 x it) and implex_balance (the out-of-balance measure: "dofs", or
-    "forces": the cells' moments over their radii of gyration), or "explicit_dynamics" (central
+    "forces": the cells' moments over their radii of gyration) and implex_mark_openings (a
+    step across the law's jump at an opening crack marked), or "explicit_dynamics" (central
     difference, solvers/explicit_dynamics.py) with damping (zeta at the first axial mode)
     and periods_per_permil (axial periods per 1e-3 of platen strain: the loading rate)."""
 
@@ -155,6 +156,7 @@ class SolverConfig:
     implex_target: float = 0.002
     implex_softening_target: float = 0.008
     implex_balance: str = "dofs"
+    implex_mark_openings: bool = False
     damping: float = 0.01
     periods_per_permil: float = 15.0
 
@@ -336,6 +338,7 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.number("implex_softening_target", d.implex_softening_target, lo=0.0, hi=0.5,
                  lo_open=True),
         t.choice("implex_balance", ("dofs", "forces"), d.implex_balance),
+        t.get("implex_mark_openings", bool, d.implex_mark_openings),
         t.number("damping", d.damping, lo=0.0, hi=1.0),
         t.number("periods_per_permil", d.periods_per_permil, lo=1.0, hi=1e4))
     for key in ("implex_target", "implex_softening_target"):

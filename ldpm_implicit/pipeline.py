@@ -224,7 +224,8 @@ def path_settings(case: Case):
                         implex=ImplexSettings(
                             tolerance=sc.implex_tolerance, target=sc.implex_target,
                             softening_target=sc.implex_softening_target,
-                            balance=sc.implex_balance),
+                            balance=sc.implex_balance,
+                            mark_openings=sc.implex_mark_openings),
                         dynamics=DynamicsSettings(damping=sc.damping,
                                                   periods_per_permil=sc.periods_per_permil))
 

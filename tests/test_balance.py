@@ -16,7 +16,8 @@ CASE = {"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
         "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
 
 
-def _steps(balance: str):
+def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
+           states: list | None = None, stop_post_peak: float = 0.5, case_data=CASE):
     """60 IMPL-EX steps of a small compression specimen under lateral control: (records, the
     residual of each committed state at the free DOFs, the scale of each step's measure,
     the model, the free DOFs)."""
@@ -31,7 +32,7 @@ def _steps(balance: str):
     from ldpm_implicit.solvers.static import make_system
     from ldpm_implicit.tessellation import tessellate
 
-    case = parse_case(CASE)
+    case = parse_case(case_data)
     lattice = tessellate(case, generate_mesostructure(case)[0])
     model = force_controlled(build_model(lattice, case.material.params,
                                          Loading("compression", "frictionless")))
@@ -44,9 +45,15 @@ def _steps(balance: str):
     def on_step(rec, q, state):
         f = asm.internal_force(state.sigma_N, state.sigma_T)
         residuals.append(f[free] - rec.force * fh)
+        if states is not None:
+            states.append(state)
 
-    settings = PathSettings(control="indirect", scheme="implex", max_steps=60,
-                            implex=replace(ImplexSettings(), balance=balance))
+    if states is not None:
+        states.append(system.state)
+    settings = PathSettings(control="indirect", scheme="implex", max_steps=max_steps,
+                            stop_post_peak=stop_post_peak,
+                            implex=replace(ImplexSettings(), balance=balance,
+                                           mark_openings=mark_openings))
     res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
                       lateral=gauge, on_step=on_step,
                       masses=lumped_masses(lattice, 2.4e-9))
@@ -54,13 +61,13 @@ def _steps(balance: str):
     force = np.array([r.force for r in res.records])
     floor = 1e-3 * model.params.sigma_t * lattice.width
     scale = np.maximum(np.maximum.accumulate(np.abs(force)), floor)
-    return res.records, np.array(residuals), scale, model, free, lattice
+    return res, np.array(residuals), scale, model, free, lattice
 
 
 @pytest.mark.parametrize("balance", ["dofs", "forces"])
 def test_each_step_reports_the_measure_of_its_committed_residual(balance):
-    records, r, scale, model, free, lattice = _steps(balance)
-    reported = np.array([rec.out_of_balance for rec in records])
+    res, r, scale, model, free, lattice = _steps(balance)
+    reported = np.array([rec.out_of_balance for rec in res.records])
     moment = free % 3 == 2          # the cells' rotations (the platens' are prescribed)
     rho = np.sqrt(lattice.cell_area / (2 * np.pi))[free[moment] // 3]
     forces = np.abs(r).copy()
@@ -103,3 +110,28 @@ def test_the_summary_names_its_measure(tmp_path, capsys):
     assert main(["run", str(path), "-o", str(tmp_path / "bad"), "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "[solver] implex_balance" in err[0]
+
+
+def test_steps_across_an_opening_crack_are_marked():
+    # past the peak a cracked facet that opens from compression loses friction's shear in
+    # one step (docs/theory.md); with implex_mark_openings such a step is marked, and no
+    # step is marked for nothing
+    def opened_losing_shear(a, b) -> bool:     # the rule, written out here
+        return bool(np.any((a.eps_N <= 0) & (b.eps_N > 0) & (np.abs(a.sigma_T) > 1.0)
+                           & (np.abs(b.sigma_T) < 0.2 * np.abs(a.sigma_T))))
+
+    states = []
+    res, *_ = _steps("forces", mark_openings=True, max_steps=2000, states=states,
+                     stop_post_peak=0.2, case_data={**CASE, "seed": 2,
+                                                    "specimen": {"width": 40.0,
+                                                                 "height": 80.0}})
+    assert "post-peak target" in res.stop_reason
+    opened = np.array([opened_losing_shear(a, b) for a, b in zip(states, states[1:])])
+    jump = np.array([rec.jump for rec in res.records])
+    over = np.array([rec.out_of_balance > 0.01 for rec in res.records])
+    said = {step for step, why in res.failures if "lost its shear" in why}
+    assert opened.sum() >= 3                      # measured: 8 of its 189 steps
+    assert np.all(jump[opened | over])
+    assert np.all((opened | over)[jump] | np.isin(np.flatnonzero(jump) + 1, [s for s, w in
+                  res.failures if "passage" in w or "work" in w]))
+    assert said == set(np.flatnonzero(opened & ~over) + 1)

@@ -45,7 +45,15 @@ from .energy import (
     elastic_energy,
     snapshot_energy,
 )
-from .implex_law import balance_weights, chords, correct, extrapolated, linear_step, own_error
+from .implex_law import (
+    balance_weights,
+    chords,
+    correct,
+    extrapolated,
+    linear_step,
+    opened_losing_shear,
+    own_error,
+)
 from .implex_passage import dynamic_passage
 from .static import System, respond, solve_free
 from .stepping import SchemeStop, restore, run_steps
@@ -90,6 +98,12 @@ class ImplexSettings:
     #                                  any shortening, kept at its length if they bring it
     #                                  within
     grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
+    mark_openings: bool = False      # a step in which a cracked facet opens from compression
+    #                                  and loses its shear (docs/theory.md, "Friction's shear
+    #                                  at an opening crack") is marked: off (docs/solvers.md,
+    #                                  "The out-of-balance of the rotations")
+    opening_shear: float = 1.0       # MPa: ... a committed |sigma_T| over this, after the step
+    #                                  under 0.2 x it
     balance: str = "dofs"            # the out-of-balance measure: "dofs" (each DOF's residual,
     #                                  a cell's moment in N mm/mm) or "forces" (the moments
     #                                  over the cells' radii of gyration; docs/solvers.md,
@@ -308,8 +322,17 @@ class ImplexScheme:
         q, lam, energy = self.q, self.lam, self.energy
         passage, err = s.passage, s.err
         jump = err > ix.tolerance or passage is not None
+        # a step across the law's jump at an opening crack, in balance: marked, its
+        # out-of-balance work booked as jump work, its extrapolation kept (the jump is the
+        # law's, not the step's)
+        opening = (ix.mark_openings and not jump
+                   and opened_losing_shear(system.state, s.res.state, ix.opening_shear))
+        jump = jump or opening
         self.step += 1
         step = self.step
+        if opening:
+            self.failures.append((step, "implex: a cracked facet opened from compression and "
+                                        "lost its shear (a jump of the law)"))
         if passage is not None:
             self.failures.append((step, f"implex: no equilibrium near the step; a dynamic "
                                         f"passage of {passage.steps} explicit steps at a "
@@ -348,7 +371,7 @@ class ImplexScheme:
             free = asm.free
             r_n = self.f_n[free] - lam * self.fh
             self.jump_work += -0.5 * float(r_n @ (s.q[free] - q[free]))
-        self.trusted = not jump
+        self.trusted = not jump or opening
         self.over_run = self.over_run + 1 if err > ix.tolerance and passage is None else 0
         eps_new = asm.strains(s.q)
         new = s.res.state

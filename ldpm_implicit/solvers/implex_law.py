@@ -263,3 +263,11 @@ def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor,
     unmoved = np.abs(r0 - r_n) <= 0.2 * np.abs(r_n)
     return out_of_balance(np.where(unmoved, r_new - r0, r_new), lam_new, scale, floor,
                           weight)
+
+
+def opened_losing_shear(old, new, shear: float) -> bool:
+    """Whether a point went from compression to tension between the facet states ``old`` and
+    ``new`` with a shear over ``shear`` (MPa) before and under 0.2 x it after: a cracked facet
+    that leaves friction's cohesion for its damaged tensile boundary (docs/theory.md)."""
+    return bool(np.any((old.eps_N <= 0) & (new.eps_N > 0) & (np.abs(old.sigma_T) > shear)
+                       & (np.abs(new.sigma_T) < 0.2 * np.abs(old.sigma_T))))
