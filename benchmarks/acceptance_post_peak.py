@@ -12,8 +12,9 @@ below 0.98 x its peak after it; the timed run is the same run stopped at that ro
 
 Prints a Markdown table: wall times, their ratio (target <= 2), both peaks, and the implicit
 run's reached-20 %, complete, max out-of-balance (<= 1 %) and energy residual (|.| <= 1 %).
-Run: .venv/bin/python benchmarks/acceptance_post_peak.py [family:seed ...]
-(default: one specimen per family with seeds the study does not use)
+Run: .venv/bin/python benchmarks/acceptance_post_peak.py [family:seed ...] [--set KEY=VALUE ...]
+(default: one specimen per family with seeds the study does not use; --set: more overrides of
+the IMPL-EX run, e.g. --set solver.implex_balance='"forces"')
 """
 
 from __future__ import annotations
@@ -82,7 +83,7 @@ def explicit_past_peak(family: str, seed: int, out: Path) -> tuple[float, dict, 
     return wall, summary, row
 
 
-def main(specimens: list[str]) -> None:
+def main(specimens: list[str], extra: list[str] | None = None) -> None:
     print("| specimen | IMPL-EX to 20 % post-peak (s) | explicit dynamics past the peak (s) | "
           "ratio | peak IMPL-EX / explicit (MPa) | reached 20 % | complete | "
           "max out-of-balance | energy residual | steps |")
@@ -90,7 +91,7 @@ def main(specimens: list[str]) -> None:
     for item in specimens:
         family, seed = item.split(":")
         with tempfile.TemporaryDirectory() as tmp:
-            wi, si = ldpm_run(family, int(seed), [], Path(tmp) / "implex")
+            wi, si = ldpm_run(family, int(seed), extra or [], Path(tmp) / "implex")
             we, se, _ = explicit_past_peak(family, int(seed), Path(tmp) / "explicit")
         reached = bool(si.get("reached_20pct_post_peak"))
         mob = si.get("max_out_of_balance")
@@ -101,5 +102,18 @@ def main(specimens: list[str]) -> None:
               flush=True)
 
 
+def split_sets(args: list[str]) -> tuple[list[str], list[str]]:
+    """The family:seed arguments and the --set KEY=VALUE pairs (as ldpm run arguments)."""
+    specimens, sets = [], []
+    items = iter(args)
+    for a in items:
+        if a == "--set":
+            sets += ["--set", next(items)]
+        else:
+            specimens.append(a)
+    return specimens, sets
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:] or DEFAULT)
+    specimens, sets = split_sets(sys.argv[1:])
+    main(specimens or DEFAULT, sets)
