@@ -101,7 +101,7 @@ class ImplexSettings:
     mark_openings: bool = False      # a step in which a cracked facet opens from compression
     #                                  and loses its shear (docs/theory.md, "Friction's shear
     #                                  at an opening crack") is marked: off (docs/solvers.md,
-    #                                  "The out-of-balance of the rotations")
+    #                                  "Marking the steps that cross the law's jump")
     opening_shear: float = 1.0       # MPa: ... a committed |sigma_T| over this, after the step
     #                                  under 0.2 x it
     balance: str = "dofs"            # the out-of-balance measure: "dofs" (each DOF's residual,
@@ -325,8 +325,10 @@ class ImplexScheme:
         # a step across the law's jump at an opening crack, in balance: marked, its
         # out-of-balance work booked as jump work, its extrapolation kept (the jump is the
         # law's, not the step's)
+        # (each rank sees its own points: any rank's opening marks the step on all)
         opening = (ix.mark_openings and not jump
-                   and opened_losing_shear(system.state, s.res.state, ix.opening_shear))
+                   and asm.sum_over_ranks(float(opened_losing_shear(
+                       system.state, s.res.state, ix.opening_shear))) > 0)
         jump = jump or opening
         self.step += 1
         step = self.step
