@@ -62,14 +62,12 @@ def scheme_for(family: str, seed: int):
     return scheme, settings, lattice
 
 
-def moments(scheme, out) -> tuple[bool, float]:
+def moments(scheme, out, w) -> tuple[bool, float]:
     """Whether a solve's largest residual entry is a cell's moment, and its out-of-balance with
-    the moments over the cells' radii of gyration (implex_balance = "forces") as a fraction of
-    its own (the default measure's)."""
-    system = scheme.system
-    free = system.assembler.free
+    the moments over the cells' radii of gyration (implex_balance = "forces": ``w``, the free
+    DOFs' factors) as a fraction of its own (the default measure's)."""
+    free = scheme.system.assembler.free
     r = np.abs(out[2][free] - out[1] * scheme.fh)
-    w = force_weights(system.model)[free]
     return bool(free[np.argmax(r)] % 3 == 2), float(np.max(r * w) / np.max(r))
 
 
@@ -100,6 +98,7 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
     opening = []
     largest = []          # (largest entry a moment, the out-of-balance in "forces")
     solves = [0]
+    to_forces = force_weights(scheme.system.model)[scheme.system.assembler.free]
 
     def instrumented(system, q, lam, eps_star, tau, c, scale, floor, carry=None,
                      min_stiffness=0.0, chord=None, weight=None):
@@ -110,7 +109,7 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
             if np.isfinite(out[4]) and out[4] > tol:
                 name, detail = classify(scheme, lattice, eps_star, out, chord, min_stiffness)
                 classes[name] += 1
-                rotation, share = moments(scheme, out)
+                rotation, share = moments(scheme, out, to_forces)
                 largest.append((rotation, share * out[4]))
                 if detail:
                     opening.append(detail)
