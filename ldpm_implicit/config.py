@@ -156,7 +156,8 @@ class SolverConfig:
     implex_target: float = 0.002
     implex_softening_target: float = 0.008
     implex_balance: str = "dofs"
-    implex_mark_openings: bool = False
+    implex_softening_balance: str = "forces"
+    implex_mark_openings: bool = True
     damping: float = 0.01
     periods_per_permil: float = 15.0
 
@@ -338,6 +339,7 @@ def _parse_solver(t: Table) -> SolverConfig:
         t.number("implex_softening_target", d.implex_softening_target, lo=0.0, hi=0.5,
                  lo_open=True),
         t.choice("implex_balance", ("dofs", "forces"), d.implex_balance),
+        t.choice("implex_softening_balance", ("dofs", "forces"), d.implex_softening_balance),
         t.get("implex_mark_openings", bool, d.implex_mark_openings),
         t.number("damping", d.damping, lo=0.0, hi=1.0),
         t.number("periods_per_permil", d.periods_per_permil, lo=1.0, hi=1e4))

@@ -225,6 +225,7 @@ def path_settings(case: Case):
                             tolerance=sc.implex_tolerance, target=sc.implex_target,
                             softening_target=sc.implex_softening_target,
                             balance=sc.implex_balance,
+                            softening_balance=sc.implex_softening_balance,
                             mark_openings=sc.implex_mark_openings),
                         dynamics=DynamicsSettings(damping=sc.damping,
                                                   periods_per_permil=sc.periods_per_permil))
@@ -250,6 +251,17 @@ class _Signals:
     def __exit__(self, *exc) -> None:
         for s, h in self._old.items():
             signal.signal(s, h)
+
+
+def balance_measure(sc) -> str:
+    """The out-of-balance measure of a run's steps, as summary.json names it: IMPL-EX's
+    ("dofs" or "forces", the second after a semicolon where the softening branch has
+    another), each DOF's residual for the other schemes."""
+    if sc.scheme != "implex":
+        return "dofs"
+    if sc.implex_softening_balance == sc.implex_balance:
+        return sc.implex_balance
+    return f"{sc.implex_balance}; {sc.implex_softening_balance} on the softening branch"
 
 
 def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: bool = False,
@@ -282,7 +294,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
             "scheme": sc.scheme,
             # what max_out_of_balance measures (docs/solvers.md): each DOF's residual, or
             # the cells' moments over their radii of gyration (IMPL-EX's "forces")
-            "out_of_balance_measure": sc.implex_balance if sc.scheme == "implex" else "dofs",
+            "out_of_balance_measure": balance_measure(sc),
             "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
             "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
             "resumed_from_step": resume["loop_step"] if resume else None}

@@ -17,7 +17,8 @@ CASE = {"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
 
 
 def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
-           states: list | None = None, stop_post_peak: float = 0.5, case_data=CASE):
+           states: list | None = None, stop_post_peak: float = 0.5, case_data=CASE,
+           softening_balance: str | None = None):
     """60 IMPL-EX steps of a small compression specimen under lateral control: (records, the
     residual of each committed state at the free DOFs, the scale of each step's measure,
     the model, the free DOFs)."""
@@ -53,6 +54,7 @@ def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
     settings = PathSettings(control="indirect", scheme="implex", max_steps=max_steps,
                             stop_post_peak=stop_post_peak,
                             implex=replace(ImplexSettings(), balance=balance,
+                                           softening_balance=softening_balance or balance,
                                            mark_openings=mark_openings))
     res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
                       lateral=gauge, on_step=on_step,
@@ -64,15 +66,28 @@ def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
     return res, np.array(residuals), scale, model, free, lattice
 
 
-@pytest.mark.parametrize("balance", ["dofs", "forces"])
-def test_each_step_reports_the_measure_of_its_committed_residual(balance):
-    res, r, scale, model, free, lattice = _steps(balance)
+@pytest.mark.parametrize("balance,softening", [("dofs", "dofs"), ("forces", "forces"),
+                                                ("dofs", "forces")])
+def test_each_step_reports_the_measure_of_its_committed_residual(balance, softening):
+    # ("dofs", "forces": the defaults, each DOF's residual up to the softening branch, past
+    # the peak below 0.9 x it, the moments over rho on it: 7 of the 96 steps here)
+    res, r, scale, model, free, lattice = _steps(balance, softening_balance=softening,
+                                                 max_steps=60 if balance == softening
+                                                 else 2000)
     reported = np.array([rec.out_of_balance for rec in res.records])
     moment = free % 3 == 2          # the cells' rotations (the platens' are prescribed)
     rho = np.sqrt(lattice.cell_area / (2 * np.pi))[free[moment] // 3]
     forces = np.abs(r).copy()
     forces[:, moment] /= rho
-    measure = np.abs(r) if balance == "dofs" else forces
+    # the softening branch at each step's start (the load committed before it)
+    load = np.array([0.0] + [rec.force for rec in res.records])
+    peak = np.maximum.accumulate(load)
+    on = (np.logical_or.accumulate(load < 0.98 * peak) & (load < 0.9 * peak))[:-1]
+    if balance != softening:          # steps on it, and the measures differ on some
+        assert 5 <= on.sum() < len(on) - 10
+        assert np.any(forces.max(axis=1)[on] < np.abs(r).max(axis=1)[on])
+    measure = np.where(on[:, None], forces if softening == "forces" else np.abs(r),
+                       forces if balance == "forces" else np.abs(r))
     assert reported == pytest.approx(measure.max(axis=1) / scale, rel=1e-9, abs=1e-15)
     # the rotations count: in mm a moment is rho (2-5 mm here) x the force at its radius
     # of gyration that makes it, and it is the largest residual of some of these steps
@@ -101,15 +116,20 @@ def test_the_summary_names_its_measure(tmp_path, capsys):
             'platens = "frictionless"\n[solver]\ncontrol = "indirect"\nscheme = "implex"\n'
             'max_steps = 5\n')
     path = tmp_path / "case.toml"
-    path.write_text(text + 'implex_balance = "forces"\n')
-    main(["run", str(path), "-o", str(tmp_path / "o"), "-q"])   # stops at max_steps
-    capsys.readouterr()
-    s = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert s["out_of_balance_measure"] == "forces"
-    path.write_text(text + 'implex_balance = "moments"\n')
-    assert main(["run", str(path), "-o", str(tmp_path / "bad"), "-q"]) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "[solver] implex_balance" in err[0]
+    for i, (extra, measure) in enumerate((
+            ("", "dofs; forces on the softening branch"),               # the defaults
+            ('implex_softening_balance = "dofs"\n', "dofs"),
+            ('implex_balance = "forces"\nimplex_softening_balance = "forces"\n', "forces"))):
+        path.write_text(text + extra)
+        main(["run", str(path), "-o", str(tmp_path / str(i)), "-q"])   # stops at max_steps
+        capsys.readouterr()
+        s = json.loads((tmp_path / str(i) / "summary.json").read_text())
+        assert s["out_of_balance_measure"] == measure
+    for key in ("implex_balance", "implex_softening_balance"):
+        path.write_text(text + f'{key} = "moments"\n')
+        assert main(["run", str(path), "-o", str(tmp_path / "bad"), "-q"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"[solver] {key}" in err[0]
 
 
 def test_steps_across_an_opening_crack_are_marked():

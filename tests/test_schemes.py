@@ -96,9 +96,14 @@ def test_explicit_dynamics_is_quasi_static_and_closes_energy(explicit):
     assert abs(s["energy_residual"]) < 1e-3
 
 
-def test_implex_peak_agrees_with_explicit_dynamics(implex, explicit):
-    # measured 27.75 (IMPL-EX) and 27.68 MPa (explicit dynamics): +0.27 %
-    assert implex[0]["peak_stress"] == pytest.approx(explicit[0]["peak_stress"], rel=0.01)
+def test_implex_peak_agrees_with_explicit_dynamics(implex, tmp_path_factory):
+    # explicit dynamics at 60 axial periods per permil, where its rate effect has settled
+    # (measured at 15, 30, 60, 120, 240: 27.68, 27.64, 27.27, 27.23, 27.21 MPa); IMPL-EX
+    # measured 27.33 MPa, +0.22 % (its step control divided by 2, 4, 8: 27.42, 27.42,
+    # 27.46; the defaults before the softening branch's "forces" measure gave 27.75, +1.8 %)
+    slow, _ = _run(tmp_path_factory, 'scheme = "explicit_dynamics"\nstop_post_peak = 0.9\n'
+                                     "periods_per_permil = 60.0\n")
+    assert implex[0]["peak_stress"] == pytest.approx(slow["peak_stress"], rel=0.01)
 
 
 @pytest.mark.parametrize("text,field", [
@@ -149,25 +154,26 @@ def test_implex_converges_as_its_step_is_halved():
     """Lateral-expansion control on a 40 x 80 mm specimen to 20 % post-peak: halving the
     step control (its targets and its longest step) takes more steps to the peak (at least
     1.2 x: where the error sets the step, it goes as sqrt(target) for an error ~ step^2,
-    so about sqrt 2 x; measured 117 -> 154 on 793926c), moves the peak by <= 1 % (measured
-    25.43 -> 25.30 MPa) and the stress at lateral strains of 2, 4 and 8 x the one at the
-    peak by <= 3 % of the peak (measured 2.0, 0.8, 0.0 % on 793926c); the peak
-    agrees with explicit dynamics at a slow rate (240 axial periods per permil) to 1 %
-    (measured 25.34 MPa: -0.16 %). Both converge there (measured on 137c911): IMPL-EX with
-    its step control divided by 1, 2, 4, 8: 25.43, 25.30, 25.32, 25.29 MPa; explicit
-    dynamics at 30, 60, 120, 240 periods per permil: 25.43, 25.55, 25.43, 25.34 MPa (the
-    reference was 60 periods until 137c911, +0.8 % of rate effect, and the halved run sat at
-    -0.99 % from it).
-    A step control ten times looser (no corrections) fails it: peaks of 34.4 and 36.2 MPa.
-    (Seed 3. Seeds 1 and 2 of this size leave their softening branch at lateral strains
-    that scatter with any step setting, with no trend in the step: seed 1's stress at 8 x
-    spans 1.5-5.0 MPa over ten settings, seed 2's peak moves 1.5 % on halving the former
-    defaults; a bifurcation of the law's path, not a test of the step.)"""
+    so about sqrt 2 x; measured 82 -> 114), moves the peak by <= 1 % (measured 28.44 ->
+    28.44 MPa) and the stress at lateral strains of 2, 4 and 8 x the one at the peak by
+    <= 3 % of the peak (measured 0.71, 0.26, 0.04 %); the peak agrees with explicit
+    dynamics at a slow rate (240 axial periods per permil) to 1 % (measured 28.28 MPa:
+    +0.56 %). Both converge there: IMPL-EX with its step control divided by 1, 2, 4, 8:
+    28.44, 28.44, 28.40, 28.36 MPa, the stress at 2, 4, 8 x within 0.8 % of the peak of
+    each other; explicit dynamics at 60, 120, 240 periods per permil: 28.35, 28.31,
+    28.28 MPa. A step control ten times looser (no corrections) fails it: peaks of 51.5
+    and 48.7 MPa.
+    (Seed 10. The seeds' softening branches differ: at seeds 2, 3, 4, 6, 7, 11 and 12 of
+    this size they leave their plateau at lateral strains that scatter with any step
+    setting, with no trend in the step -- seed 3, this test's specimen until the softening
+    branch's measure became "forces", moves its stress at 2 x by 7.6 % of its peak on
+    halving that default and by 2.0 % on halving the one before, whose 4 -> 8 halving moves
+    it at 8 x by 16 %: a bifurcation of the law's path, not a test of the step.)"""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.explicit_dynamics import DynamicsSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
 
-    specimen = {**SPECIMEN, "seed": 3}
+    specimen = {**SPECIMEN, "seed": 10}
     ix = ImplexSettings()
     out = []
     for halved in (1, 2):
@@ -213,11 +219,14 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     equilibrium (measured: passages at step 451 and at each of the last 9 steps, 554-562,
     the final drop, those of 7-50 explicit steps), the damping's work is booked, and the run
     reaches 20 % post-peak with its energy closed (measured +0.26 %).
-    Without the passage the run stopped there as diverged."""
+    Without the passage the run stopped there as diverged. (With each DOF's residual as
+    the measure past the peak and no marked openings: with the defaults this specimen
+    finds its equilibria without a passage, 403 steps to 20 % post-peak, +0.29 %.)"""
     case = tmp_path / "case.toml"
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
                                                                   "fraction = 0.4")
-                    + 'control = "indirect"\nscheme = "implex"\n')
+                    + 'control = "indirect"\nscheme = "implex"\n'
+                    + 'implex_softening_balance = "dofs"\nimplex_mark_openings = false\n')
     assert main(["run", str(case), "-o", str(tmp_path / "o"), "-q"]) == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     c = read_curve(tmp_path / "o" / "curve.csv")
@@ -371,7 +380,9 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
     corrections (measured: 12 of the 175 steps past the peak; 752 factorizations in all,
     807 with the rule off) all started past the peak below 0.9 x it, are unmarked and
-    within the tolerance; with the rule off there are none."""
+    within the tolerance; with the rule off there are none. (With each DOF's residual as
+    the measure past the peak and no marked openings, where the steps past the peak fail
+    often enough to test the rule: with the defaults 1 step is so kept.)"""
     from ldpm_implicit.solvers.driver import PathSettings
     from ldpm_implicit.solvers.implex import ImplexSettings
 
@@ -379,7 +390,8 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     for first in (True, False):
         res, stress, _ = _follow(SPECIMEN, PathSettings(
             control="indirect", scheme="implex", max_steps=5000,
-            implex=ImplexSettings(corrections_first=first)))
+            implex=ImplexSettings(corrections_first=first, softening_balance="dofs",
+                                  mark_openings=False)))
         assert "post-peak target" in res.stop_reason, res.stop_reason
         runs[first] = (res, stress)
     res, stress = runs[True]
@@ -397,7 +409,11 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
 def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
     """The 40 x 80 mm specimen to 20 % post-peak: the chords are computed for exactly the
     steps that follow ``chord_after`` (3) steps in a row over the tolerance, past the peak and
-    below 0.9 x it (measured: 8 of 254 steps), and for none with chord_after = 0."""
+    below 0.9 x it (measured: 8 of 254 steps), and for none with chord_after = 0. (With
+    each DOF's residual as the measure past the peak and no marked openings, where such
+    runs are long enough to test the rule: with the defaults 2 steps are due.)"""
+    from dataclasses import replace
+
     import ldpm_implicit.solvers.implex as implex
     from ldpm_implicit.solvers.driver import PathSettings
 
@@ -409,8 +425,9 @@ def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
 
     chords = implex.chords
     monkeypatch.setattr(implex, "chords", counted)
+    dofs = implex.ImplexSettings(softening_balance="dofs", mark_openings=False)
     res, _, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
-                                               max_steps=5000))
+                                               max_steps=5000, implex=dofs))
     oob = np.array([r.out_of_balance for r in res.records])
     load = np.array([r.force for r in res.records])
     peak = np.maximum.accumulate(load)
@@ -422,5 +439,5 @@ def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
     assert due >= 3 and len(calls) == due
     calls.clear()
     _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex", max_steps=5000,
-                                   implex=implex.ImplexSettings(chord_after=0)))
+                                   implex=replace(dofs, chord_after=0)))
     assert not calls

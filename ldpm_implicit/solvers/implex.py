@@ -98,9 +98,9 @@ class ImplexSettings:
     #                                  any shortening, kept at its length if they bring it
     #                                  within
     grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
-    mark_openings: bool = False      # a step in which a cracked facet opens from compression
+    mark_openings: bool = True       # a step in which a cracked facet opens from compression
     #                                  and loses its shear (docs/theory.md, "Friction's shear
-    #                                  at an opening crack") is marked: off (docs/solvers.md,
+    #                                  at an opening crack") is marked (docs/solvers.md,
     #                                  "Marking the steps that cross the law's jump")
     opening_shear: float = 1.0       # MPa: ... a committed |sigma_T| over this, after the step
     #                                  under 0.2 x it
@@ -108,6 +108,7 @@ class ImplexSettings:
     #                                  a cell's moment in N mm/mm) or "forces" (the moments
     #                                  over the cells' radii of gyration; docs/solvers.md,
     #                                  "The out-of-balance of the rotations")
+    softening_balance: str = "forces"  # ... on the softening branch (the rules above)
 
 
 def implex_path(system: System, settings, height: float, width: float,
@@ -182,9 +183,13 @@ class ImplexScheme:
                     else tau0)
         self.c = fh
         self.floor = 1e-3 * model.params.sigma_t * width
-        # the out-of-balance measure's factors, all DOFs and the free ones (None: as they are)
-        self.weight_all = balance_weights(system, self.ix.balance)
-        self.weight = None if self.weight_all is None else self.weight_all[asm.free]
+        # the out-of-balance measures' factors, all DOFs and the free ones (None: as they
+        # are), before the softening branch and on it
+        self.weights = {}
+        for softening, measure in ((False, self.ix.balance), (True, self.ix.softening_balance)):
+            w = balance_weights(system, measure)
+            self.weights[softening] = (w, None if w is None else w[asm.free])
+        self.weight_all, self.weight = self.weights[False]
         self.energy = Energy(npts)
         self.records, self.failures = [], []
         self.eps_n = asm.strains(self.q)
@@ -218,6 +223,7 @@ class ImplexScheme:
         # it, with the corrections first, two paper specimens booked -56 % and -17 % of
         # their external work as jump work in runs of 3345 and 4253 marked steps)
         softening = self.softening()
+        self.weight_all, self.weight = self.weights[softening]
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
                  if ix.chord or (ix.chord_after > 0 and softening
                                 and self.over_run >= ix.chord_after)
