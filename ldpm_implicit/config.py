@@ -131,8 +131,9 @@ class SolverConfig:
     implex_tolerance (the out-of-balance force a step may leave unmarked, x the peak force)
     and implex_target (the step length aims at this one; implex_softening_target past the
     peak, below 0.9 x it) and implex_balance (the out-of-balance measure: "dofs", or
-    "forces": the cells' moments over their radii of gyration) and implex_mark_openings (a
-    step across the law's jump at an opening crack marked), or "explicit_dynamics" (central
+    "forces": the cells' moments over their radii of gyration; implex_softening_balance on
+    the softening branch) and implex_mark_openings (a step across the law's jump at an
+    opening crack marked), or "explicit_dynamics" (central
     difference, solvers/explicit_dynamics.py) with damping (zeta at the first axial mode)
     and periods_per_permil (axial periods per 1e-3 of platen strain: the loading rate)."""
 
