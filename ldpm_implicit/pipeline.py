@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import Case
+from .config import Case, SolverConfig
 from .errors import CaseError
 from .io.files import BackgroundWrites, write_json
 from .io.progress import Progress
@@ -253,7 +253,7 @@ class _Signals:
             signal.signal(s, h)
 
 
-def balance_measure(sc) -> str:
+def balance_measure(sc: SolverConfig) -> str:
     """The out-of-balance measure of a run's steps, as summary.json names it: IMPL-EX's
     ("dofs" or "forces", the second after a semicolon where the softening branch has
     another), each DOF's residual for the other schemes."""

@@ -21,9 +21,12 @@ is shortened while that helps (to ``min_step`` x the control's first step) and t
 without extrapolation; over ``correct_above`` the secant iterations follow; a step still
 over the tolerance, or whose out-of-balance did more than ``energy_tolerance`` of the
 external work, is accepted *marked* (``jump``) with its work booked as ``jump_work``, never
-silently. From the ``chord_after``-th marked step in a row (past the peak, below
-``softening_below`` x it), the points whose last two increments alternate answer with the
-chord of their last increment.
+silently; so is a step in which a cracked facet opens from compression and loses its shear
+(``mark_openings``: the law's jump), which keeps its extrapolation. The norm weighs each DOF's
+residual as it is (``balance`` = "dofs", up to the softening branch by default) or the cells'
+moments over their radii of gyration (``softening_balance`` = "forces", on it). From the
+``chord_after``-th marked step in a row (past the peak, below ``softening_below`` x it), the
+points whose last two increments alternate answer with the chord of their last increment.
 
 Controls: the first step in displacement control to the first facet's strength, then
 ``displacement`` or ``indirect`` (a gauge, e.g. the lateral expansion of a compressed
