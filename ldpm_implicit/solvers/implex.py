@@ -192,7 +192,6 @@ class ImplexScheme:
         for softening, measure in ((False, self.ix.balance), (True, self.ix.softening_balance)):
             w = balance_weights(system, measure)
             self.weights[softening] = (w, None if w is None else w[asm.free])
-        self.weight_all, self.weight = self.weights[False]
         self.energy = Energy(npts)
         self.records, self.failures = [], []
         self.eps_n = asm.strains(self.q)
@@ -212,6 +211,17 @@ class ImplexScheme:
         committed load: the next step's start)."""
         return self.passed_peak and self.lam < self.ix.softening_below * self.peak
 
+    @property
+    def weight_all(self) -> np.ndarray | None:
+        """The (n_dofs,) factors of the out-of-balance measure of the branch the next step
+        starts on (None: each DOF's residual as it is)."""
+        return self.weights[self.softening()][0]
+
+    @property
+    def weight(self) -> np.ndarray | None:
+        """``weight_all`` at the free DOFs."""
+        return self.weights[self.softening()][1]
+
     # ---- predict and solve; accept, shorten or take a passage
     def attempt(self) -> _Step:
         system, ix, fh = self.system, self.ix, self.fh
@@ -226,7 +236,6 @@ class ImplexScheme:
         # it, with the corrections first, two paper specimens booked -56 % and -17 % of
         # their external work as jump work in runs of 3345 and 4253 marked steps)
         softening = self.softening()
-        self.weight_all, self.weight = self.weights[softening]
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
                  if ix.chord or (ix.chord_after > 0 and softening
                                 and self.over_run >= ix.chord_after)
