@@ -148,6 +148,9 @@ def _follow(case_data: dict, settings):
 
 SPECIMEN = {"seed": 1, "specimen": {"width": 40.0, "height": 80.0},
             "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
+# the step control before 85ba096 past the peak (each DOF's residual, no marked openings),
+# where the steps past the peak fail often enough to exercise the rules that act on failures
+FORMER_MEASURE = {"softening_balance": "dofs", "mark_openings": False}
 
 
 def test_implex_converges_as_its_step_is_halved():
@@ -390,8 +393,7 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     for first in (True, False):
         res, stress, _ = _follow(SPECIMEN, PathSettings(
             control="indirect", scheme="implex", max_steps=5000,
-            implex=ImplexSettings(corrections_first=first, softening_balance="dofs",
-                                  mark_openings=False)))
+            implex=ImplexSettings(corrections_first=first, **FORMER_MEASURE)))
         assert "post-peak target" in res.stop_reason, res.stop_reason
         runs[first] = (res, stress)
     res, stress = runs[True]
@@ -425,7 +427,7 @@ def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
 
     chords = implex.chords
     monkeypatch.setattr(implex, "chords", counted)
-    dofs = implex.ImplexSettings(softening_balance="dofs", mark_openings=False)
+    dofs = implex.ImplexSettings(**FORMER_MEASURE)
     res, _, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
                                                max_steps=5000, implex=dofs))
     oob = np.array([r.out_of_balance for r in res.records])
