@@ -6,9 +6,10 @@ The public API (docs/api.md): Case, generate, tessellate, run, study, Result, St
 CaseError.
 """
 
-from .api import Result, StudyResult, generate, run, study, tessellate
+from .api import Result, generate, run, tessellate
 from .config import Case
 from .errors import CaseError
+from .study import StudyResult, study
 
 __all__ = ["Case", "CaseError", "Result", "StudyResult", "generate", "run", "study",
            "tessellate"]

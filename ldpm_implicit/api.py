@@ -1,4 +1,5 @@
-"""The public API: what ``ldpm`` and ``ldpm study`` are built on (docs/api.md).
+"""The public API of one run: what ``ldpm`` is built on (docs/api.md); a study's is in
+study.py (``study``, ``StudyResult``), which builds on this module.
 
     from ldpm_implicit import Case, run
     case = Case.load("cases/paper_circles.toml", {"specimen.width": 40.0})
@@ -50,18 +51,6 @@ class Result:
         return directory
 
 
-@dataclass
-class StudyResult:
-    """``ran``/``skipped``: specimens run now / found done; ``failed``: 'family seed k:
-    reason' lines; ``table``: study.csv as columns; ``directory``: the study's folder."""
-
-    ran: int
-    skipped: int
-    failed: list[str]
-    table: dict[str, np.ndarray]
-    directory: Path
-
-
 def generate(case: Case, out: str | Path | None = None, progress: bool = False,
              allow_large: bool = False) -> Mesostructure:
     """Stages 1-2: the case's aggregates, generated and placed (with ``out``: particles.csv,
@@ -104,17 +93,7 @@ def run(case: Case, out: str | Path | None = None, progress: bool = False, *,
     return Result(case, summary, curve, Path(out), meso, lattice, tmp)
 
 
-def study(path: str | Path, out: str | Path, progress: bool = False) -> StudyResult:
-    """Families x seeds of a study file in parallel processes (resumable), with study.csv,
-    specimens.csv and the figures in ``out``."""
-    from .study import run_study
-
-    res = run_study(path, out, progress)
-    table = _read_table(Path(out) / "study.csv")
-    return StudyResult(res["ran"], res["skipped"], res["failed"], table, Path(out))
-
-
-def _read_table(path: Path) -> dict[str, np.ndarray]:
+def read_table(path: Path) -> dict[str, np.ndarray]:
     if not path.exists():
         return {}
     lines = path.read_text().splitlines()
@@ -130,4 +109,4 @@ def _read_table(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-__all__ = ["Case", "Result", "StudyResult", "generate", "run", "study", "tessellate"]
+__all__ = ["Case", "Result", "generate", "read_table", "run", "tessellate"]

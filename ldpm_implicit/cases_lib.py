@@ -1,4 +1,5 @@
-"""Scenes for tests and the stability map: the softening chain and the notched specimen."""
+"""Set-ups for tests and the stability map: the softening chain, a notch, a band gauge
+(the case-file scenes are in scenes/)."""
 
 from __future__ import annotations
 
@@ -99,15 +100,4 @@ def band_gauge(lattice: Lattice, y: float, band: float, x_max: float | None = No
     if above.any() and below.any():
         g[3 * np.flatnonzero(above) + component] = 1.0 / above.sum()
         g[3 * np.flatnonzero(below) + component] -= 1.0 / below.sum()
-    return g
-
-
-def lateral_gauge(lattice: Lattice, band: float) -> np.ndarray:
-    """Mean u of the cells within ``band`` of the right face minus those near the left face:
-    the specimen's lateral expansion (mm)."""
-    c = lattice.centres
-    right, left = c[:, 0] > lattice.width - band, c[:, 0] < band
-    g = np.zeros(3 * (lattice.n_cells + 2))
-    g[3 * np.flatnonzero(right)] = 1.0 / max(right.sum(), 1)
-    g[3 * np.flatnonzero(left)] -= 1.0 / max(left.sum(), 1)
     return g

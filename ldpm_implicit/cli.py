@@ -212,7 +212,7 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from .api import study
+    from .study import study
 
     res = study(args.study, args.output, progress=not args.quiet)
     print(f"study: {res.ran} specimens run, {res.skipped} already done, "

@@ -15,10 +15,15 @@ import numpy as np
 
 from .config import Case, SolverConfig
 from .errors import CaseError
+from .io.curves import START_ROW, column_docs, curve_columns, record_row
 from .io.files import BackgroundWrites, write_json
 from .io.progress import Progress
 from .io.run_dir import CurveWriter, RunDir, cached_summary
 from .io.run_outputs import finish_outputs, snapshot_due, whole_state
+from .scenes import scene_for
+from .solvers.driver import follow_path
+from .solvers.linear import OptionsError, SolverError
+from .solvers.problem import PathProblem
 
 # a run's status and the exit code ``ldpm`` gives for it (README, "Exit codes")
 EXIT_CODES = {"finished": 0, "failed": 3, "stopped": 4, "interrupted": 4}
@@ -178,13 +183,12 @@ def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
 def run_elastic(case: Case, lattice, out: Path) -> dict:
     """Elastic run: one linear solve for the case's platen displacement."""
     from .io.results import write_displacements_vtu
-    from .mechanics.model import affine_elastic_constants, build_model
+    from .mechanics.model import affine_elastic_constants
     from .solvers.static import apparent_elastic, elastic_solution, make_system
 
     load = case.require_loading()
     t0 = time.perf_counter()
-    model = build_model(lattice, case.material.params, load.loading(), elastic=True,
-                        volumetric=case.material.volumetric)
+    model = scene_for(load.kind).model(lattice, case.material, load, elastic=True)
     system = make_system(model, case.solver.petsc_options)
     try:
         t1 = time.perf_counter()
@@ -203,32 +207,12 @@ def run_elastic(case: Case, lattice, out: Path) -> dict:
     return summary
 
 
-def path_settings(case: Case):
-    """The case's [solver] as the driver's PathSettings."""
-    from .solvers.driver import PathSettings
-    from .solvers.explicit_dynamics import DynamicsSettings
-    from .solvers.implex import ImplexSettings
-    from .solvers.newton import NewtonSettings
-
-    sc = case.solver
-    return PathSettings(control=sc.control, arc_length=sc.arc_length,
-                        initial_strain_step=sc.initial_strain_step, max_steps=sc.max_steps,
-                        stop_post_peak=sc.stop_post_peak, max_axial_strain=sc.max_axial_strain,
-                        max_lateral_strain=sc.max_lateral_strain,
-                        max_wall_time=sc.max_wall_time,
-                        explicit_tolerance=sc.explicit_tolerance, extrapolate=sc.extrapolate,
-                        relaxation_steps=sc.relaxation_steps,
-                        relaxation_viscosity=sc.relaxation_viscosity,
-                        newton=NewtonSettings(newton=sc.newton, softening=sc.softening),
-                        scheme=sc.scheme,
-                        implex=ImplexSettings(
-                            tolerance=sc.implex_tolerance, target=sc.implex_target,
-                            softening_target=sc.implex_softening_target,
-                            balance=sc.implex_balance,
-                            softening_balance=sc.implex_softening_balance,
-                            mark_openings=sc.implex_mark_openings),
-                        dynamics=DynamicsSettings(damping=sc.damping,
-                                                  periods_per_permil=sc.periods_per_permil))
+def path_problem(case: Case, lattice) -> PathProblem:
+    """The case's load path problem on ``lattice``: its scene's boundary conditions, gauges
+    (averaged over d_max) and masses, with the case's PETSc options."""
+    load = case.require_loading()
+    return scene_for(load.kind).problem(lattice, case.material, load, case.aggregates.d_max,
+                                        case.solver.petsc_options)
 
 
 class _Signals:
@@ -254,14 +238,11 @@ class _Signals:
 
 
 def balance_measure(sc: SolverConfig) -> str:
-    """The out-of-balance measure of a run's steps, as summary.json names it: IMPL-EX's
-    ("dofs" or "forces", the second after a semicolon where the softening branch has
-    another), each DOF's residual for the other schemes."""
-    if sc.scheme != "implex":
-        return "dofs"
-    if sc.implex_softening_balance == sc.implex_balance:
-        return sc.implex_balance
-    return f"{sc.implex_balance}; {sc.implex_softening_balance} on the softening branch"
+    """The out-of-balance measure of a run's steps, as summary.json names it: the scheme's
+    own (``Settings.measure()``: IMPL-EX's "dofs" or "forces", the second after a semicolon
+    where the softening branch has another), else each DOF's residual ("dofs")."""
+    own = sc.scheme_settings()
+    return own.measure() if hasattr(own, "measure") else "dofs"
 
 
 def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: bool = False,
@@ -269,24 +250,17 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     """LDPM run along the load path. curve.csv grows by a row per accepted step; summary.json
     says ``status: running`` until the end; the ParaView series, crack figures and the
     final summary follow. Returns (summary, curve rows)."""
-    from .cases_lib import lateral_gauge
-    from .io.curves import START_ROW, record_row
     from .io.lattice_io import polygon_blocks
     from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu
-    from .mechanics.model import build_model, force_controlled
-    from .solvers.driver import follow_path
-    from .solvers.explicit_dynamics import lumped_masses
-    from .solvers.linear import OptionsError, SolverError
-    from .solvers.static import make_system
 
     load, sc = case.require_loading(), case.solver
+    scene = scene_for(load.kind)
     t0 = time.perf_counter()
-    model = force_controlled(build_model(lattice, case.material.params, load.loading(),
-                                         volumetric=case.material.volumetric))
-    system = make_system(model, sc.petsc_options)
+    problem = path_problem(case, lattice)
+    system = problem.system
+    model = system.model
     writes = system.assembler.rank == 0          # MPI: only rank 0 writes
-    settings = path_settings(case)
-    lateral = lateral_gauge(lattice, case.aggregates.d_max)
+    columns = curve_columns(scene.columns)
     resume = rd.checkpoint
     book = resume["book"] if resume else {"entries": [], "snap": {"peak": (-np.inf, None, None),
                                                                   "last": (None, None)}}
@@ -303,7 +277,10 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     if writes:
         rd.write_summary({**head, "status": "running", "complete": False})
         series.mkdir(exist_ok=True)
-        curve = CurveWriter(rd.path / "curve.csv", resume["rows"] if resume else [START_ROW])
+        write_json(rd.path / "curve.json", {"columns": column_docs(scene.column_docs,
+                                                                   columns)})
+        curve = CurveWriter(rd.path / "curve.csv", resume["rows"] if resume else [START_ROW],
+                            columns)
     bar = Progress(case.name, unit="step", enabled=progress and writes)
     signals = _Signals()
 
@@ -315,7 +292,8 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         bar.update(f"stress {rec.force / lattice.width:.4g} MPa ({ratio:.0%} of the peak), "
                    f"strain {rec.displacement / lattice.height:.3e}")
         if writes:
-            curve.append(record_row(rec, lattice.height, lattice.width))
+            curve.append(record_row(rec, lattice.height, lattice.width,
+                                    scene.row(rec, problem.height, problem.width)))
         snap = book["snap"]
         # the same decisions on every rank (the gather below is collective)
         is_peak = rec.force >= snap["peak"][0]
@@ -364,9 +342,8 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     status, error, res = "finished", None, None
     try:
         with signals:
-            res = follow_path(system, settings, lattice.height, lattice.width, gauge=lateral,
-                              lateral=lateral, on_step=on_step, on_checkpoint=on_checkpoint,
-                              masses=lumped_masses(lattice, settings.dynamics.density),
+            res = follow_path(problem, sc.path, sc.scheme_settings(), on_step=on_step,
+                              on_checkpoint=on_checkpoint,
                               resume=resume["loop"] if resume else None)
     except Interrupted as exc:
         status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"

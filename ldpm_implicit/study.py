@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .api import read_table, run
 from .config import Case
 from .errors import CaseError
 from .io.files import output_dir, read_json, replacing, write_json, write_text, write_with
@@ -188,9 +189,6 @@ def _run_one(job) -> tuple[str, int, str, dict]:
 
 def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, str, dict]:
     """_run_one's specimen (any failure its result)."""
-    from .api import run
-    from .config import Case
-
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint
@@ -406,3 +404,22 @@ def stiff_machine_curve(strain: np.ndarray, stress: np.ndarray
     keep = np.append(reach[1:] > reach[:-1], True)      # the last point at each reach
     return reach[keep], stress[keep]
 
+
+@dataclass
+class StudyResult:
+    """``ran``/``skipped``: specimens run now / found done; ``failed``: 'family seed k:
+    reason' lines; ``table``: study.csv as columns; ``directory``: the study's folder."""
+
+    ran: int
+    skipped: int
+    failed: list[str]
+    table: dict[str, np.ndarray]
+    directory: Path
+
+
+def study(path: str | Path, out: str | Path, progress: bool = False) -> StudyResult:
+    """Families x seeds of a study file in parallel processes (resumable), with study.csv,
+    specimens.csv and the figures in ``out``."""
+    res = run_study(path, out, progress)
+    table = read_table(Path(out) / "study.csv")
+    return StudyResult(res["ran"], res["skipped"], res["failed"], table, Path(out))

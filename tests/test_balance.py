@@ -1,11 +1,10 @@
-"""The out-of-balance measures of IMPL-EX ([solver] implex_balance, docs/solvers.md, "The
+"""The out-of-balance measures of IMPL-EX ([solver.implex] balance, docs/solvers.md, "The
 out-of-balance of the rotations"): each step's reported out-of-balance is the measure of the
 residual the committed state leaves, recomputed here from its stresses."""
 
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -22,25 +21,13 @@ def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
     """60 IMPL-EX steps of a small compression specimen under lateral control: (records, the
     residual of each committed state at the free DOFs, the scale of each step's measure,
     the model, the free DOFs)."""
-    from ldpm_implicit.cases_lib import lateral_gauge
-    from ldpm_implicit.config import parse_case
-    from ldpm_implicit.geometry import generate_mesostructure
-    from ldpm_implicit.mechanics.loading import Loading
-    from ldpm_implicit.mechanics.model import build_model, force_controlled
-    from ldpm_implicit.solvers.driver import PathSettings, follow_path
-    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
-    from ldpm_implicit.solvers.implex import ImplexSettings
-    from ldpm_implicit.solvers.static import make_system
-    from ldpm_implicit.tessellation import tessellate
+    from support import follow, specimen
 
-    case = parse_case(case_data)
-    lattice = tessellate(case, generate_mesostructure(case)[0])
-    model = force_controlled(build_model(lattice, case.material.params,
-                                         Loading("compression", "frictionless")))
-    system = make_system(model)
+    case, lattice, problem = specimen(case_data)
+    system = problem.system
+    model = system.model
     asm = system.assembler
     free, fh = asm.free, model.load_direction[asm.free]
-    gauge = lateral_gauge(lattice, case.aggregates.d_max)
     residuals = []
 
     def on_step(rec, q, state):
@@ -51,15 +38,10 @@ def _steps(balance: str, mark_openings: bool = False, max_steps: int = 60,
 
     if states is not None:
         states.append(system.state)
-    settings = PathSettings(control="indirect", scheme="implex", max_steps=max_steps,
-                            stop_post_peak=stop_post_peak,
-                            implex=replace(ImplexSettings(), balance=balance,
-                                           softening_balance=softening_balance or balance,
-                                           mark_openings=mark_openings))
-    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
-                      lateral=gauge, on_step=on_step,
-                      masses=lumped_masses(lattice, 2.4e-9))
-    system.destroy()
+    res = follow(problem, "implex", on_step=on_step, control="indirect", max_steps=max_steps,
+                 stop_post_peak=stop_post_peak, balance=balance,
+                 softening_balance=softening_balance or balance, mark_openings=mark_openings)
+    problem.destroy()
     force = np.array([r.force for r in res.records])
     floor = 1e-3 * model.params.sigma_t * lattice.width
     scale = np.maximum(np.maximum.accumulate(np.abs(force)), floor)
@@ -99,7 +81,7 @@ def test_the_radius_of_gyration_is_the_lumped_polar_moments():
     from ldpm_implicit.config import parse_case
     from ldpm_implicit.geometry import generate_mesostructure
     from ldpm_implicit.mechanics.model import gyration_radii
-    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
+    from ldpm_implicit.solvers.problem import lumped_masses
     from ldpm_implicit.tessellation import tessellate
 
     case = parse_case(CASE)
@@ -111,25 +93,30 @@ def test_the_radius_of_gyration_is_the_lumped_polar_moments():
 
 
 def test_the_summary_names_its_measure(tmp_path, capsys):
-    text = ('seed = 3\n[specimen]\nwidth = 30.0\nheight = 60.0\n[aggregates]\nd_min = 4.0\n'
-            'd_max = 8.0\nfraction = 0.36\n[loading]\nkind = "compression"\n'
-            'platens = "frictionless"\n[solver]\ncontrol = "indirect"\nscheme = "implex"\n'
-            'max_steps = 5\n')
+    from support import SMALL_TOML
+
+    text = SMALL_TOML + '[solver]\ncontrol = "indirect"\nscheme = "implex"\nmax_steps = 5\n'
     path = tmp_path / "case.toml"
     for i, (extra, measure) in enumerate((
             ("", "dofs; forces on the softening branch"),               # the defaults
-            ('implex_softening_balance = "dofs"\n', "dofs"),
-            ('implex_balance = "forces"\nimplex_softening_balance = "forces"\n', "forces"))):
+            ('[solver.implex]\nsoftening_balance = "dofs"\n', "dofs"),
+            ('[solver.implex]\nbalance = "forces"\nsoftening_balance = "forces"\n',
+             "forces"))):
         path.write_text(text + extra)
         main(["run", str(path), "-o", str(tmp_path / str(i)), "-q"])   # stops at max_steps
         capsys.readouterr()
         s = json.loads((tmp_path / str(i) / "summary.json").read_text())
         assert s["out_of_balance_measure"] == measure
-    for key in ("implex_balance", "implex_softening_balance"):
-        path.write_text(text + f'{key} = "moments"\n')
+    for key in ("balance", "softening_balance"):
+        path.write_text(text + f'[solver.implex]\n{key} = "moments"\n')
         assert main(["run", str(path), "-o", str(tmp_path / "bad"), "-q"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
-        assert len(err) == 1 and f"[solver] {key}" in err[0]
+        assert len(err) == 1 and f"[solver.implex] {key}" in err[0]
+    # the flat key of before: one line naming its new place
+    path.write_text(text + 'implex_balance = "forces"\n')
+    assert main(["run", str(path), "-o", str(tmp_path / "old"), "-q"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "moved to [solver.implex] balance" in err[0]
 
 
 def test_steps_across_an_opening_crack_are_marked():

@@ -35,7 +35,7 @@ FIELDS = [("seed", int), ("specimen.width", float), ("specimen.height", float),
           ("material.sigma_t", float), ("material.alpha", float), ("loading.kind", str),
           ("loading.platens", str), ("solver.control", str), ("solver.max_steps", int),
           ("solver.scheme", str), ("solver.stop_post_peak", float),
-          ("solver.implex_tolerance", float), ("solver.initial_strain_step", float)]
+          ("solver.implex.tolerance", float), ("solver.initial_strain_step", float)]
 
 # values no field of the given kind accepts
 wrong_type = {

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from support import SMALL_TOML
 
 from ldpm_implicit.cli import main
 
@@ -26,21 +27,9 @@ fraction = 0.36
 kind = "tension"
 platens = "bonded"
 """
-IMPLEX = """seed = 1
-[specimen]
-width = 30.0
-height = 60.0
-[aggregates]
-d_min = 4.0
-d_max = 8.0
-fraction = 0.4
-[loading]
-kind = "compression"
-platens = "frictionless"
-[solver]
-scheme = "implex"
-control = "indirect"
-"""
+IMPLEX = (SMALL_TOML.replace("seed = 3", "seed = 1").replace("fraction = 0.36",
+                                                             "fraction = 0.4")
+          + '[solver]\nscheme = "implex"\ncontrol = "indirect"\n')
 
 
 def _case(tmp_path: Path, text: str = SMALL.format(width=30.0), name="case.toml") -> Path:

@@ -73,9 +73,10 @@ def test_tension_energy_columns_balance(tension_run):
 COMPRESSION = CASE.replace("height = 40.0", "height = 60.0") \
     .replace('"tension"', '"compression"').replace('"bonded"', '"frictionless"') + """[solver]
 control = "indirect"
+stop_post_peak = 0.5
+[solver.newton]
 softening = "explicit"
 relaxation_steps = 300
-stop_post_peak = 0.5
 """
 
 

@@ -6,23 +6,13 @@ import json
 
 import numpy as np
 import pytest
+from support import SMALL_TOML, follow, specimen
 
 from ldpm_implicit.cli import main
 from ldpm_implicit.io.curves import read_curve
+from ldpm_implicit.solvers import implex as implex_scheme
 
-CASE = """seed = 3
-[specimen]
-width = 30.0
-height = 60.0
-[aggregates]
-d_min = 4.0
-d_max = 8.0
-fraction = 0.36
-[loading]
-kind = "compression"
-platens = "frictionless"
-[solver]
-"""
+CASE = SMALL_TOML + "[solver]\n"
 
 
 def _run(tmp_path_factory, solver: str):
@@ -102,16 +92,22 @@ def test_implex_peak_agrees_with_explicit_dynamics(implex, tmp_path_factory):
     # measured 27.33 MPa, +0.22 % (its step control divided by 2, 4, 8: 27.42, 27.42,
     # 27.46; the defaults before the softening branch's "forces" measure gave 27.75, +1.8 %)
     slow, _ = _run(tmp_path_factory, 'scheme = "explicit_dynamics"\nstop_post_peak = 0.9\n'
+                                     "[solver.explicit_dynamics]\n"
                                      "periods_per_permil = 60.0\n")
     assert implex[0]["peak_stress"] == pytest.approx(slow["peak_stress"], rel=0.01)
 
 
 @pytest.mark.parametrize("text,field", [
     ('scheme = "implex"\ncontrol = "arc_length"\n', "[solver] control"),
-    ('scheme = "implex"\nimplex_target = 0.05\n', "[solver] implex_target"),
-    ('scheme = "implex"\nimplex_softening_target = 0.02\n', "[solver] implex_softening_target"),
+    ('scheme = "implex"\n[solver.implex]\ntarget = 0.05\n', "[solver.implex] target"),
+    ('scheme = "implex"\n[solver.implex]\nsoftening_target = 0.02\n',
+     "[solver.implex] softening_target"),
     ('scheme = "hht"\n', "[solver] scheme"),
-    ('scheme = "explicit_dynamics"\ndamping = 2.0\n', "[solver] damping"),
+    ('scheme = "explicit_dynamics"\n[solver.explicit_dynamics]\ndamping = 2.0\n',
+     "[solver.explicit_dynamics] damping"),
+    ('scheme = "implex"\nimplex_target = 0.001\n', "moved to [solver.implex] target"),
+    ('newton = "modified"\n', "moved to [solver.newton] method"),
+    ('scheme = "newton"\n[solver.implex]\ntolerance = 0.0\n', "[solver.implex] tolerance"),
 ])
 def test_bad_scheme_keys(tmp_path, capsys, text, field):
     path = tmp_path / "bad.toml"
@@ -121,26 +117,12 @@ def test_bad_scheme_keys(tmp_path, capsys, text, field):
     assert len(err.splitlines()) == 1 and field in err
 
 
-def _follow(case_data: dict, settings):
-    from ldpm_implicit.cases_lib import lateral_gauge
-    from ldpm_implicit.config import parse_case
-    from ldpm_implicit.geometry import generate_mesostructure
-    from ldpm_implicit.mechanics.loading import Loading
-    from ldpm_implicit.mechanics.model import build_model, force_controlled
-    from ldpm_implicit.solvers.driver import follow_path
-    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
-    from ldpm_implicit.solvers.static import make_system
-    from ldpm_implicit.tessellation import tessellate
-
-    case = parse_case(case_data)
-    lattice = tessellate(case, generate_mesostructure(case)[0])
-    model = force_controlled(build_model(lattice, case.material.params,
-                                         Loading("compression", "frictionless")))
-    gauge = lateral_gauge(lattice, case.aggregates.d_max)
-    system = make_system(model)
-    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
-                      lateral=gauge, masses=lumped_masses(lattice, 2.4e-9))
-    system.destroy()
+def _follow(case_data: dict, scheme: str = "newton", **kw):
+    """A compression path of ``case_data`` (frictionless, the lateral gauge) with the flat
+    settings ``kw``: (result, stress, lateral strain) per step."""
+    _, lattice, problem = specimen(case_data)
+    res = follow(problem, scheme, **kw)
+    problem.destroy()
     stress = np.array([r.force for r in res.records]) / lattice.width
     lateral = np.array([r.gauge for r in res.records]) / lattice.width
     return res, stress, lateral
@@ -172,19 +154,14 @@ def test_implex_converges_as_its_step_is_halved():
     branch's measure became "forces", moves its stress at 2 x by 7.6 % of its peak on
     halving that default and by 2.0 % on halving the one before, whose 4 -> 8 halving moves
     it at 8 x by 16 %: a bifurcation of the law's path, not a test of the step.)"""
-    from ldpm_implicit.solvers.driver import PathSettings
-    from ldpm_implicit.solvers.explicit_dynamics import DynamicsSettings
-    from ldpm_implicit.solvers.implex import ImplexSettings
-
-    specimen = {**SPECIMEN, "seed": 10}
-    ix = ImplexSettings()
+    seed_10 = {**SPECIMEN, "seed": 10}
+    ix = implex_scheme.Settings()
     out = []
     for halved in (1, 2):
-        res, stress, lateral = _follow(specimen, PathSettings(
-            control="indirect", scheme="implex", max_steps=5000,
-            implex=ImplexSettings(target=ix.target / halved,
-                                  softening_target=ix.softening_target / halved,
-                                  max_growth=ix.max_growth / halved)))
+        res, stress, lateral = _follow(seed_10, "implex", control="indirect", max_steps=5000,
+                                       target=ix.target / halved,
+                                       softening_target=ix.softening_target / halved,
+                                       max_growth=ix.max_growth / halved)
         assert "post-peak target" in res.stop_reason, res.stop_reason
         k = int(np.argmax(stress))
         at = [np.interp(m * lateral[k], lateral[k:], stress[k:]) for m in (2, 4, 8)]
@@ -195,9 +172,8 @@ def test_implex_converges_as_its_step_is_halved():
     assert n2 > 1.2 * n1
     assert abs(p2 / p1 - 1) <= 0.01
     assert np.all(np.abs(a2 - a1) <= 0.03 * p2)
-    ref, stress, _ = _follow(specimen, PathSettings(
-        scheme="explicit_dynamics", stop_post_peak=0.9,
-        dynamics=DynamicsSettings(periods_per_permil=240.0)))
+    ref, stress, _ = _follow(seed_10, "explicit_dynamics", stop_post_peak=0.9,
+                             periods_per_permil=240.0)
     assert abs(p2 / stress.max() - 1) <= 0.01
 
 
@@ -205,10 +181,8 @@ def test_explicit_dynamics_stops_at_max_steps_curve_rows():
     """max_steps counts an explicit run's curve rows (one every record_every steps), and a
     run cut there is the longer run up to that row: what lets a benchmark time an explicit
     run to exactly the row where it passed its peak (benchmarks/acceptance_post_peak.py)."""
-    from ldpm_implicit.solvers.driver import PathSettings
-
-    runs = [_follow(SPECIMEN, PathSettings(scheme="explicit_dynamics", stop_post_peak=0.9,
-                                           max_steps=n)) for n in (30, 60)]
+    runs = [_follow(SPECIMEN, "explicit_dynamics", stop_post_peak=0.9, max_steps=n)
+            for n in (30, 60)]
     (short, s30, _), (long, s60, _) = runs
     assert len(s30) == 30 and len(s60) == 60
     assert not short.complete and "maximum number of steps" in short.stop_reason
@@ -229,7 +203,7 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     case.write_text(CASE.replace("seed = 3", "seed = 2").replace("fraction = 0.36",
                                                                   "fraction = 0.4")
                     + 'control = "indirect"\nscheme = "implex"\n'
-                    + 'implex_softening_balance = "dofs"\nimplex_mark_openings = false\n')
+                    + '[solver.implex]\nsoftening_balance = "dofs"\nmark_openings = false\n')
     assert main(["run", str(case), "-o", str(tmp_path / "o"), "-q"]) == 0
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     c = read_curve(tmp_path / "o" / "curve.csv")
@@ -240,24 +214,15 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
     assert abs(s["energy_residual"]) < 0.01
 
 
-def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path, monkeypatch):
+def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path):
     """The energy rule of the step control: with a tolerance of 1e-5 of the external work,
     the steps whose residual work exceeds it must be marked as jumps (on this specimen the
     default 0.2 % marks none by work: measured max 0.02 %), and the marked work booked."""
-    from dataclasses import replace
-
-    import ldpm_implicit.pipeline as pipeline
-
-    settings = pipeline.path_settings
-
-    def strict(case):
-        p = settings(case)
-        return replace(p, implex=replace(p.implex, energy_tolerance=1e-5))
-
     case = tmp_path / "case.toml"
-    case.write_text(CASE + 'control = "indirect"\nscheme = "implex"\nstop_post_peak = 0.5\n')
+    text = CASE + 'control = "indirect"\nscheme = "implex"\nstop_post_peak = 0.5\n'
+    case.write_text(text)
     assert main(["run", str(case), "-o", str(tmp_path / "a"), "-q"]) == 0
-    monkeypatch.setattr(pipeline, "path_settings", strict)
+    case.write_text(text + "[solver.implex]\nenergy_tolerance = 1e-5\n")
     assert main(["run", str(case), "-o", str(tmp_path / "b"), "-q"]) == 0
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in "ab")
     assert b["jump_steps"] > a["jump_steps"] + 10
@@ -271,10 +236,7 @@ def test_implex_judges_a_step_past_the_peak_by_its_own_error():
     leaves unmoved (a cell no facet holds). Never more than the out-of-balance, equal to it
     before, and smaller on some steps after (measured here: 12 of the 234 steps after the
     drop, by up to 0.94 % of the peak force)."""
-    from ldpm_implicit.solvers.driver import PathSettings
-
-    res, stress, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
-                                                    max_steps=5000))
+    res, stress, _ = _follow(SPECIMEN, "implex", control="indirect", max_steps=5000)
     own = np.array([r.step_error for r in res.records])
     oob = np.array([r.out_of_balance for r in res.records])
     passed = np.maximum.accumulate(stress) * 0.98 > stress
@@ -333,27 +295,19 @@ def test_extrapolation_leads_where_increments_grow():
 
 
 def _next_tau(corrected: bool, err: float, tau: float = 1.0, lam: float = 0.5) -> float:
-    """The step length IMPL-EX's step control gives after a step past the peak (1.0) at
-    ``lam`` with error ``err``, the step ``tau`` long."""
-    from types import SimpleNamespace
-
-    from ldpm_implicit.solvers.implex import ImplexScheme, ImplexSettings
-
-    scheme = SimpleNamespace(ix=ImplexSettings(), tau=tau, min_tau=0.05, passed_peak=True,
-                             step=10, peak=1.0, lam=lam, c=np.ones(2), Dq=np.full(2, 0.5),
-                             first=1.0, corrected=corrected)
-    scheme.softening = lambda: ImplexScheme.softening(scheme)
-    ImplexScheme.next_length(scheme, SimpleNamespace(out_of_balance=err, step_error=err))
-    return scheme.tau
+    """The step length IMPL-EX's rule gives after a step past the peak (1.0) at ``lam`` with
+    error ``err``, the step ``tau`` long (the shortest 0.05, the first 1.0)."""
+    ix = implex_scheme.Settings()
+    factor = implex_scheme.step_factor(ix, err, tau, 0.05, True, lam < ix.softening_below * 1.0,
+                                corrected)
+    return min(max(tau * factor, 0.05), ix.max_growth * 1.0)
 
 
 def test_a_step_kept_by_its_corrections_lets_the_next_grow():
     """Past the peak an error between the target and the tolerance holds the next step; a
     step its corrections kept at its length grows the next by ``grow_corrected``; the cap
     still holds."""
-    from ldpm_implicit.solvers.implex import ImplexSettings
-
-    ix = ImplexSettings()
+    ix = implex_scheme.Settings()
     assert _next_tau(False, 0.009) == 1.0
     assert _next_tau(True, 0.009) == pytest.approx(ix.grow_corrected)
     # within the target, by its error, at least by grow_corrected if corrected
@@ -367,9 +321,7 @@ def test_the_softening_branch_aims_at_its_own_target():
     grows the next step by 0.9 sqrt(0.8 / 0.5); within 0.9 x the peak (a dip before it, or
     the first drop) the same error, over ``target`` (0.2 %), holds it; over the tolerance
     it holds too (past the peak)."""
-    from ldpm_implicit.solvers.implex import ImplexSettings
-
-    ix = ImplexSettings()
+    ix = implex_scheme.Settings()
     assert ix.target < 0.005 < ix.softening_target < ix.tolerance
     assert _next_tau(False, 0.005) == pytest.approx(0.9 * np.sqrt(ix.softening_target / 0.005))
     assert _next_tau(False, 0.005, lam=0.95) == 1.0
@@ -379,6 +331,16 @@ def test_the_softening_branch_aims_at_its_own_target():
     assert _next_tau(False, 0.001) == ix.grow
 
 
+def test_near_the_shortest_step_a_step_grows_and_before_the_peak_a_marked_one_halves():
+    """The rule's two other branches: a step under 4 x the shortest grows by 1.5 x whatever
+    its error (past the peak or not), and over the tolerance before the peak the next
+    step is halved (past it, held)."""
+    ix = implex_scheme.Settings()
+    assert implex_scheme.step_factor(ix, 0.05, 0.1, 0.05, False, False, False) == 1.5
+    assert implex_scheme.step_factor(ix, 0.05, 1.0, 0.05, False, False, False) == 0.5
+    assert implex_scheme.step_factor(ix, 0.05, 1.0, 0.05, True, True, False) == 1.0
+
+
 def test_corrections_first_keep_steps_in_balance_past_the_peak():
     """The 40 x 80 mm specimen to 20 % post-peak: steps kept at their length by their
     corrections (measured: 12 of the 175 steps past the peak; 752 factorizations in all,
@@ -386,14 +348,10 @@ def test_corrections_first_keep_steps_in_balance_past_the_peak():
     within the tolerance; with the rule off there are none. (With each DOF's residual as
     the measure past the peak and no marked openings, where the steps past the peak fail
     often enough to test the rule: with the defaults 1 step is so kept.)"""
-    from ldpm_implicit.solvers.driver import PathSettings
-    from ldpm_implicit.solvers.implex import ImplexSettings
-
     runs = {}
     for first in (True, False):
-        res, stress, _ = _follow(SPECIMEN, PathSettings(
-            control="indirect", scheme="implex", max_steps=5000,
-            implex=ImplexSettings(corrections_first=first, **FORMER_MEASURE)))
+        res, stress, _ = _follow(SPECIMEN, "implex", control="indirect", max_steps=5000,
+                                 corrections_first=first, **FORMER_MEASURE)
         assert "post-peak target" in res.stop_reason, res.stop_reason
         runs[first] = (res, stress)
     res, stress = runs[True]
@@ -414,22 +372,16 @@ def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
     below 0.9 x it (measured: 8 of 254 steps), and for none with chord_after = 0. (With
     each DOF's residual as the measure past the peak and no marked openings, where such
     runs are long enough to test the rule: with the defaults 2 steps are due.)"""
-    from dataclasses import replace
-
-    import ldpm_implicit.solvers.implex as implex
-    from ldpm_implicit.solvers.driver import PathSettings
-
     calls = []
 
     def counted(*args, **kwargs):
         calls.append(1)
         return chords(*args, **kwargs)
 
-    chords = implex.chords
-    monkeypatch.setattr(implex, "chords", counted)
-    dofs = implex.ImplexSettings(**FORMER_MEASURE)
-    res, _, _ = _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex",
-                                               max_steps=5000, implex=dofs))
+    chords = implex_scheme.chords
+    monkeypatch.setattr(implex_scheme, "chords", counted)
+    res, _, _ = _follow(SPECIMEN, "implex", control="indirect", max_steps=5000,
+                        **FORMER_MEASURE)
     oob = np.array([r.out_of_balance for r in res.records])
     load = np.array([r.force for r in res.records])
     peak = np.maximum.accumulate(load)
@@ -440,6 +392,6 @@ def test_chords_only_inside_runs_of_marked_steps(monkeypatch):
         due += bool(passed[k - 1] and load[k - 1] < 0.9 * peak[k - 1] and run >= 3)
     assert due >= 3 and len(calls) == due
     calls.clear()
-    _follow(SPECIMEN, PathSettings(control="indirect", scheme="implex", max_steps=5000,
-                                   implex=replace(dofs, chord_after=0)))
+    _follow(SPECIMEN, "implex", control="indirect", max_steps=5000, chord_after=0,
+            **FORMER_MEASURE)
     assert not calls

@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from support import chain_problem, follow, specimen
 
 from ldpm_implicit.cases_lib import Chain
 from ldpm_implicit.mechanics.params import FacetParams
-from ldpm_implicit.solvers.driver import PathSettings, follow_path
 from ldpm_implicit.solvers.newton import NewtonSettings
 from ldpm_implicit.solvers.static import make_system
 
@@ -14,14 +14,10 @@ P = FacetParams()
 
 def run_chain(n, control, petsc_options=None, **kw):
     chain = Chain(n)
-    model = chain.model(P)
-    system = make_system(model, petsc_options)
-    gauge = np.zeros(model.n_dofs)          # the opening of the weak facet
-    gauge[3 * (chain.weak + 1) + 1], gauge[3 * chain.weak + 1] = 1.0, -1.0
-    settings = PathSettings(control=control, initial_strain_step=2e-6, stop_post_peak=0.1,
-                            **kw)
-    result = follow_path(system, settings, chain.height, chain.b, gauge=gauge)
-    system.destroy()
+    problem = chain_problem(chain, P, petsc_options)
+    result = follow(problem, control=control, initial_strain_step=2e-6, stop_post_peak=0.1,
+                    **kw)
+    problem.destroy()
     return chain, result
 
 
@@ -51,8 +47,7 @@ def test_explicit_softening_follows_the_snap_back_within_its_tolerance(control):
     within 1.5 % of the closed form (measured 1.00 % indirect, extrapolated; 1.04 %
     dissipation, held constant), and every step converges in a few iterations (measured
     <= 4), which is the point of the scheme."""
-    chain, result = run_chain(20, control,
-                              newton=NewtonSettings(softening="explicit"))
+    chain, result = run_chain(20, control, softening="explicit")
     err, F, d, k = closed_form_error(chain, result)
     assert "post-peak target" in result.stop_reason, result.stop_reason
     assert d[k:].min() < 0.7 * d[k]
@@ -78,11 +73,10 @@ def test_relaxation_lets_displacement_control_jump_and_keeps_the_energy():
     closed-form softening branch; displacement control then follows that branch, and the
     damping's work closes the energy balance."""
     chain = Chain(20)
-    system = make_system(chain.model(P))
-    settings = PathSettings(control="displacement", initial_strain_step=2e-6,
-                            stop_post_peak=0.0, relaxation_steps=500, max_steps=55)
-    result = follow_path(system, settings, chain.height, chain.b)
-    system.destroy()
+    problem = chain_problem(chain, P)
+    result = follow(problem, control="displacement", initial_strain_step=2e-6,
+                    stop_post_peak=0.0, relaxation_steps=500, max_steps=55)
+    problem.destroy()
     relaxed = [r for r in result.records if r.control == "relaxation"]
     assert relaxed and all(r.jump for r in relaxed)
     assert any("relaxing" in msg for _, msg in result.failures)
@@ -142,13 +136,12 @@ def test_rerunning_a_failed_step_gives_the_same_result():
     chain = Chain(6)
     out = []
     for max_it in (2, 30):
-        system = make_system(chain.model(P))
-        s = PathSettings(control="displacement", initial_strain_step=4e-6, max_steps=12,
-                         stop_post_peak=0, fallback=False,
-                         newton=NewtonSettings(max_iterations=max_it, tol_force_loose=0.0))
-        res = follow_path(system, s, chain.height, chain.b)
+        problem = chain_problem(chain, P)
+        res = follow(problem, control="displacement", initial_strain_step=4e-6, max_steps=12,
+                     stop_post_peak=0, fallback=False, max_iterations=max_it,
+                     tol_force_loose=0.0)
         out.append(res)
-        system.destroy()
+        problem.destroy()
     failed, clean = out
     assert failed.failures                       # the 2-iteration run had to cut steps
     # compare the states at equal platen displacement
@@ -230,33 +223,18 @@ def test_explicit_softening_peak_within_its_tolerance_of_explicit_dynamics():
     tolerance takes shorter steps. Since the k_t rule was made continuous (docs/theory.md)
     the peak no longer converges monotonically in this tolerance (it did: 28.02, 27.61,
     27.43 before); the convergence test of the study's scheme is in test_schemes.py."""
-    from ldpm_implicit.cases_lib import lateral_gauge
-    from ldpm_implicit.config import parse_case
-    from ldpm_implicit.geometry import generate_mesostructure
-    from ldpm_implicit.mechanics.loading import Loading
-    from ldpm_implicit.mechanics.model import build_model, force_controlled
-    from ldpm_implicit.solvers.explicit_dynamics import lumped_masses
-    from ldpm_implicit.tessellation import tessellate
-
-    case = parse_case({"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
-                       "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}})
-    lattice = tessellate(case, generate_mesostructure(case)[0])
-    model = force_controlled(build_model(lattice, case.material.params,
-                                         Loading("compression", "frictionless")))
-    gauge = lateral_gauge(lattice, case.aggregates.d_max)
-    system = make_system(model)
-    ref = follow_path(system, PathSettings(scheme="explicit_dynamics", stop_post_peak=0.9),
-                      lattice.height, lattice.width, masses=lumped_masses(lattice, 2.4e-9))
-    system.destroy()
+    data = {"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
+            "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
+    case, lattice, problem = specimen(data)
+    ref = follow(problem, "explicit_dynamics", stop_post_peak=0.9)
+    problem.destroy()
     reference = ref.peak_force / lattice.width
     peaks, steps = [], []
     for tolerance in (0.01, 0.005, 0.0025):
-        system = make_system(model)
-        settings = PathSettings(control="indirect", explicit_tolerance=tolerance,
-                                relaxation_steps=300, stop_post_peak=0.9,
-                                newton=NewtonSettings(softening="explicit"))
-        result = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge)
-        system.destroy()
+        case, lattice, problem = specimen(data)
+        result = follow(problem, control="indirect", explicit_tolerance=tolerance,
+                        relaxation_steps=300, stop_post_peak=0.9, softening="explicit")
+        problem.destroy()
         assert "post-peak target" in result.stop_reason, result.stop_reason
         peaks.append(result.peak_force / lattice.width)
         steps.append(len(result.records))
@@ -272,8 +250,7 @@ def test_loose_steps_in_a_row_hand_over_to_relaxation_and_back():
     1e-15 (PETSc's own LU, the default here, happens to reach it on this 3-cell chain)."""
     chain, result = run_chain(3, "displacement", relaxation_steps=50, fallback=False,
                               petsc_options={"pc_factor_mat_solver_type": "mumps"},
-                              newton=NewtonSettings(tol_force=1e-15, tol_energy=0.0,
-                                                    max_iterations=4))
+                              tol_force=1e-15, tol_energy=0.0, max_iterations=4)
     messages = [m for _, m in result.failures]
     assert any("5 steps in a row only reached the loose tolerance" in m for m in messages)
     assert any("linearly implicit step" in m for m in messages)

@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from ldpm_implicit.solvers.driver import PathResult, PathSettings, StepRecord
+from ldpm_implicit.solvers.path import PathResult, PathSettings, Peak, StepRecord
 from ldpm_implicit.solvers.stepping import SchemeStop, loop_state, restore, run_steps
 
 
@@ -15,13 +15,13 @@ class Toy:
     """A softening bar: the force rises by 1 a step to 10, then falls by 1; ``script`` says
     which attempts are rejected ('r') or end the path ('x')."""
 
-    LOOP = ("step", "force", "records", "peak", "passed_peak", "tries", "state")
+    LOOP = ("step", "force", "records", "track", "tries", "state")
 
     def __init__(self, script: str = "", max_steps: int = 100):
         self.system = SimpleNamespace(state="virgin")
         self.script, self.max_steps = script, max_steps
         self.step, self.force, self.records, self.tries = 0, 0.0, [], 0
-        self.peak, self.passed_peak, self.q = 0.0, False, None
+        self.track, self.q = Peak(), None
 
     def attempt(self):
         what = self.script[self.tries] if self.tries < len(self.script) else "a"
@@ -34,44 +34,49 @@ class Toy:
         self.step += 1
         self.force = force
         self.system.state = f"after step {self.step}"
-        return StepRecord(self.step, force, 0.1 * self.step, 0.0, 0, 0, 0, 0, 0, 1, "toy", 1.0)
+        return StepRecord(step=self.step, force=force, displacement=0.1 * self.step, gauge=0.0,
+                          external_work=0, internal_work=0, elastic_energy=0,
+                          dissipated_tension=0, dissipated_compression=0, iterations=1,
+                          control="toy", step_length=1.0)
 
     def next_length(self, rec):
-        self.peak = max(self.peak, rec.force)
-        self.passed_peak = self.passed_peak or rec.force < 0.98 * self.peak
-        return None
+        return None          # the loop keeps the peak (self.track)
 
     def result(self, stop, complete, wall):
         return PathResult(self.records, stop, [], self.step, 0, wall, None, complete=complete)
 
 
-SETTINGS = PathSettings(stop_post_peak=0.5, max_axial_strain=1e9)
+SETTINGS = PathSettings(stop_post_peak=0.5, max_axial_strain=1.0)
 
 
 def test_rejections_make_no_record_and_a_target_completes():
-    res = run_steps(Toy("rrar"), SETTINGS, 1.0, 1.0)
+    res = run_steps(Toy("rrar"), SETTINGS, 100.0, 1.0)
     assert res.complete and "post-peak target" in res.stop_reason
     forces = [r.force for r in res.records]
     assert forces[:10] == [float(k) for k in range(1, 11)] and forces[-1] == 5.0
     assert [r.step for r in res.records] == list(range(1, len(forces) + 1))
+    # the loop's peak bookkeeping: the largest force, passed once 2 % below it
+    toy = Toy()
+    run_steps(toy, SETTINGS, 100.0, 1.0)
+    assert toy.track.peak == 10.0 and toy.track.passed
 
 
 @pytest.mark.parametrize("script,max_steps,reason", [("aax", 100, "step 3: no way on"),
                                                      ("", 4, "maximum number of steps (4)")])
 def test_a_failure_and_the_step_cap_leave_the_run_incomplete(script, max_steps, reason):
-    res = run_steps(Toy(script, max_steps), SETTINGS, 1.0, 1.0)
+    res = run_steps(Toy(script, max_steps), SETTINGS, 100.0, 1.0)
     assert not res.complete and res.stop_reason.startswith(reason)
     assert len(res.records) == (2 if script else 4)
 
 
 def test_the_wall_time_is_checked_before_every_attempt():
-    res = run_steps(Toy("r" * 1000), PathSettings(max_wall_time=0.0), 1.0, 1.0)
+    res = run_steps(Toy("r" * 1000), PathSettings(max_wall_time=1e-12), 1.0, 1.0)
     assert not res.complete and "wall-time" in res.stop_reason and res.records == []
 
 
 def test_a_checkpoint_restores_the_same_continuation():
     saved = []                     # as a checkpoint pickles it: a copy at that step
-    whole = run_steps(Toy("ar"), SETTINGS, 1.0, 1.0,
+    whole = run_steps(Toy("ar"), SETTINGS, 100.0, 1.0,
                       on_checkpoint=lambda loop: saved.append(copy.deepcopy(loop)))
     assert len(saved) == len(whole.records) - 1         # after each step but the last
     at = saved[6]
@@ -79,5 +84,5 @@ def test_a_checkpoint_restores_the_same_continuation():
     toy = Toy("ar")
     restore(toy, at)
     assert loop_state(toy)["state"] == "after step 7"
-    resumed = run_steps(toy, SETTINGS, 1.0, 1.0)
+    resumed = run_steps(toy, SETTINGS, 100.0, 1.0)
     assert [r.force for r in resumed.records] == [r.force for r in whole.records]

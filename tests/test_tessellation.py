@@ -1,5 +1,7 @@
 """Tessellation (paper sections 2 and 4): partition, containment, facet geometry, convergence."""
 
+import re
+
 import numpy as np
 import pytest
 from conftest import PAPER_FAMILIES
@@ -171,18 +173,28 @@ def test_spacing_larger_than_particles_is_a_clear_error():
         grid_tessellation(meso, 5.0)
 
 
-def test_spacing_above_d_min_from_the_case_file(tmp_path, capsys):
+def test_a_spacing_that_leaves_a_particle_without_points_is_refused(tmp_path, capsys):
+    """The rule: every particle must own a grid point. A 0.1 mm particle at the centre of a
+    grid triangle whose corners lie by two large particles' outlines owns none at h = 3 mm
+    (one line naming the key and the bound); below that bound the same mesostructure
+    tessellates with every cell owning area."""
     from ldpm_implicit.cli import main
 
+    meso = _meso([10.5, 10.5, 10.5], [5.0, 16.0, 10.83], [4.9, 3.4, 0.05])
+    with pytest.raises(CaseError, match=r"\[tessellation\] spacing = 3: particle 2") as err:
+        grid_tessellation(meso, 3.0)
+    bound = float(re.search(r"spacing below ([0-9.]+) mm", str(err.value)).group(1))
+    assert bound == pytest.approx(0.05)
+    lat = grid_tessellation(meso, 0.9 * bound)
+    assert lat.n_cells == 3 and np.all(lat.cell_area > 0)
+    # through the case file: one line naming the key, exit 2
     path = tmp_path / "c.toml"
     path.write_text("seed = 1\n[specimen]\nwidth = 40.0\nheight = 40.0\n[aggregates]\n"
                     "d_min = 2.0\nd_max = 8.0\nfraction = 0.3\n[tessellation]\nspacing = 6.0\n")
-    code = main(["tessellate", str(path), "-o", str(tmp_path / "o"), "-q"])
+    assert main(["tessellate", str(path), "-o", str(tmp_path / "o"), "-q"]) == 2
     err = capsys.readouterr().err.strip()
-    if code == 0:          # every particle still owns points: a (coarse) valid lattice
-        assert (tmp_path / "o" / "facets.csv").exists()
-    else:
-        assert code == 2 and len(err.splitlines()) == 1 and "[tessellation] spacing" in err
+    assert len(err.splitlines()) == 1 and "[tessellation] spacing = 6" in err
+    assert not (tmp_path / "o" / "facets.csv").exists()
 
 
 def test_classic_edgep_halves_the_mortar_of_each_strut():

@@ -6,12 +6,12 @@ import time
 
 import numpy as np
 
-from ..config import Case
 from .grading import generate_particles
+from .inputs import SpecimenInputs
 from .placement import Mesostructure, place_particles
 
 
-def generate_mesostructure(case: Case, progress: bool = False
+def generate_mesostructure(case: SpecimenInputs, progress: bool = False
                            ) -> tuple[Mesostructure, dict[str, float]]:
     """Generate and place the aggregates of ``case``; returns the mesostructure and timings (s).
 

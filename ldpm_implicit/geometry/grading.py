@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config import Aggregates, Distribution
+from .inputs import Aggregates, Distribution
 from .superellipse import minor_radius_from_area
 
 

@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..config import Aggregates, Specimen
 from ..errors import CaseError
 from .grading import ParticleSet
+from .inputs import Aggregates, Specimen
 from .superellipse import area, half_extents, inside, local_boundary, to_global
 
 

@@ -8,28 +8,46 @@ import numpy as np
 
 from .files import write_text, write_with
 
-CURVE_COLUMNS = ("step", "axial_strain", "axial_stress", "lateral_strain",
-                 "dissipated_energy", "external_work", "iterations", "control", "viscous_work",
-                 "stored_energy", "kinetic_energy", "out_of_balance", "jump", "jump_work")
-CURVE_DOC = ("# axial_strain = platen displacement / height, axial_stress = platen force / "
-             "width (MPa), both positive in the loading direction (compression positive in a "
-             "compression run); lateral_strain = lateral expansion / width; energies in "
-             "N mm per mm thickness; viscous_work: damping of the relaxation steps "
-             "(control = relaxation, a jump); external_work = stored + dissipated + viscous "
-             "+ kinetic + jump_work up to energy_residual (summary.json); out_of_balance: "
-             "||f_int - lambda f_hat||_inf of the full law at the accepted state / the peak "
-             "force so far; jump = 1: a step the scheme marks as out of balance or dynamic; "
-             "jump_work: the out-of-balance work of those steps, and of the out-of-balance they "
-             "leave in the step after (what the jumps released)")
+# the scene's three measures (these: the uniaxial scene's, scenes/uniaxial.py), then the
+# columns every run writes
+SCENE_COLUMNS = ("axial_strain", "axial_stress", "lateral_strain")
+COMMON_COLUMNS = ("dissipated_energy", "external_work", "iterations", "control",
+                  "viscous_work", "stored_energy", "kinetic_energy", "out_of_balance", "jump",
+                  "jump_work")
+CURVE_COLUMNS = ("step", *SCENE_COLUMNS, *COMMON_COLUMNS)
+# the meanings and units of the common columns (curve.json, docs/case_file.md)
+COMMON_DOCS = {
+    "step": "the accepted step (0: the unloaded start)",
+    "dissipated_energy": "N mm per mm thickness: dissipated in the facets",
+    "external_work": "N mm per mm: the platens' work; = stored + dissipated + viscous + "
+                     "kinetic + jump_work up to energy_residual (summary.json)",
+    "iterations": "the step's iterations (factorizations: IMPL-EX 1; explicit dynamics: the "
+                  "explicit steps since the last row)",
+    "control": "the step's control (relaxation: a damped step, a jump)",
+    "viscous_work": "N mm per mm: damping of the relaxation steps and dynamic passages",
+    "stored_energy": "N mm per mm: elastic energy in the facets",
+    "kinetic_energy": "N mm per mm (dynamic schemes)",
+    "out_of_balance": "||f_int - lambda f_hat||_inf of the full law at the accepted state / "
+                      "the peak force so far",
+    "jump": "1: a step the scheme marks as out of balance or dynamic",
+    "jump_work": "N mm per mm: the out-of-balance work of the marked steps, and of the "
+                 "out-of-balance they leave in the step after (what the jumps released)"}
 
 
 START_ROW = (0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, "start", 0.0, 0.0, 0.0, 0.0, 0, 0.0)
 
 
-def record_row(r, height: float, width: float) -> tuple:
-    """curve.csv's row of one converged step (a driver.StepRecord)."""
-    return (r.step, r.displacement / height, r.force / width, r.gauge / width,
-            r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
+def curve_columns(scene_columns: tuple[str, str, str] = SCENE_COLUMNS) -> tuple[str, ...]:
+    """curve.csv's header: step, the scene's three measures, the common columns."""
+    return ("step", *scene_columns, *COMMON_COLUMNS)
+
+
+def record_row(r, height: float, width: float, measures: tuple | None = None) -> tuple:
+    """curve.csv's row of one accepted step (a path.StepRecord); ``measures``: the scene's
+    three (default: displacement / height, force / width, gauge / width)."""
+    m = measures if measures is not None else (r.displacement / height, r.force / width,
+                                               r.gauge / width)
+    return (r.step, *m, r.dissipated, r.external_work, r.iterations, r.control, r.viscous,
             r.elastic_energy, r.kinetic, r.out_of_balance, int(r.jump), r.jump_work)
 
 
@@ -45,10 +63,15 @@ def format_row(r) -> str:
             f"{r[13]:.8g}\n")
 
 
-def write_curve(path: str | Path, rows) -> None:
+def write_curve(path: str | Path, rows, columns: tuple[str, ...] = CURVE_COLUMNS) -> None:
+    """curve.csv: one header row, then the rows (plain CSV; the meanings: curve.json)."""
+    write_text(path, ",".join(columns) + "\n" + "".join(format_row(r) for r in rows))
 
-    write_text(path, CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n"
-               + "".join(format_row(r) for r in rows))
+
+def column_docs(scene_docs: dict[str, str], columns: tuple[str, ...]) -> dict[str, str]:
+    """curve.json's ``columns``: each column's meaning and unit, in the file's order."""
+    docs = {**COMMON_DOCS, **scene_docs}
+    return {c: docs.get(c, "") for c in columns}
 
 
 def read_curve(path: str | Path) -> dict[str, np.ndarray]:

@@ -13,15 +13,15 @@ import shutil
 from pathlib import Path
 
 from ..errors import CaseError
-from .curves import CURVE_COLUMNS, CURVE_DOC, format_row
+from .curves import CURVE_COLUMNS, format_row
 from .files import output_dir, read_json, write_json, write_with
 
 CHECKPOINT = "checkpoint.pkl"
 # what a run writes (beside the generation's particles.csv, mesostructure.png/.vtu)
-RUN_FILES = ("summary.json", "curve.csv", "curve.png", "cracks.png", "cracks.npz",
+RUN_FILES = ("summary.json", "curve.csv", "curve.json", "curve.png", "cracks.png", "cracks.npz",
              "facets.pvd", "cells.pvd", "displacements.vtu",
              CHECKPOINT)
-CHECKPOINT_VERSION = 2
+CHECKPOINT_VERSION = 3    # 3: solvers/path.py's records, the loop's Peak
 
 
 class RunDir:
@@ -100,11 +100,12 @@ class CurveWriter:
     """curve.csv, one row appended and flushed per accepted step: a kill at any moment
     leaves every row up to the last step (a partial last line is dropped on resume)."""
 
-    def __init__(self, path: Path, rows: list[tuple] = ()):
+    def __init__(self, path: Path, rows: list[tuple] = (),
+                 columns: tuple[str, ...] = CURVE_COLUMNS):
         self.path = path
         self.rows = list(rows)
         self._fh = open(path, "w")
-        self._fh.write(CURVE_DOC + "\n" + ",".join(CURVE_COLUMNS) + "\n")
+        self._fh.write(",".join(columns) + "\n")      # plain CSV: meanings in curve.json
         for r in self.rows:
             self._fh.write(format_row(r))
         self._fh.flush()

@@ -33,7 +33,7 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
     if len(rows) > 1:
         load = case.require_loading()
         save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})")
-        summary.update(curve_summary(rows, case.solver.stop_post_peak or 0.2))
+        summary.update(curve_summary(rows, case.solver.path.stop_post_peak or 0.2))
         # the run says where it is not exact (docs/solvers.md, "Step schemes")
         summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
         if not summary["energy_closed"]:

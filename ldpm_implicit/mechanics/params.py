@@ -6,7 +6,7 @@ same set written out with units (a test keeps the two equal).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 
 from ..errors import CaseError
 from ..tomltable import Table, load_toml
@@ -83,3 +83,22 @@ def read_params(path) -> FacetParams:
             raise CaseError(f"{path}: unknown key {extra[0]} beside [material]")
         return parse_params(data["material"])
     return parse_params(data)
+
+
+@dataclass(frozen=True)
+class Material:
+    """A case's ``[material]``: the facet parameters (Table 1 defaults), law: "ldpm" |
+    "elastic", and the volumetric strain form: "paper" ((A - A0)/A0, eq 36) | "mean_normal"
+    ((A - A0)/(2 A0))."""
+
+    params: FacetParams = field(default_factory=FacetParams)
+    law: str = "ldpm"
+    volumetric: str = "paper"
+
+
+def parse_material(t: Table) -> Material:
+    """A case file's [material] table (``t``)."""
+    law = t.choice("law", ("ldpm", "elastic"), "ldpm")
+    volumetric = t.choice("volumetric", ("paper", "mean_normal"), "paper")
+    rest = {k: v for k, v in t.data.items() if k not in ("law", "volumetric")}
+    return Material(parse_params(rest), law, volumetric)

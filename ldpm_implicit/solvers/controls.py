@@ -26,6 +26,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+# the path-following controls (the Newton scheme serves all, IMPL-EX the linear two)
+CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
+LINEAR_CONTROLS = ("displacement", "indirect")
+
 
 class StepFailure(Exception):
     """The step cannot be completed at this length (e.g. no real arc-length root)."""
@@ -42,6 +46,14 @@ class LinearConstraint:
 
     def value(self, Dq: np.ndarray, Dl: float) -> float:
         return float(self.h_q @ Dq + self.h_l * Dl - self.tau)
+
+    def step_load(self, dq_r, dq_f) -> float:
+        """The load increment of a whole step from the last converged state (Dq = 0,
+        Dl = 0) in one bordered solve: dq_r from the out-of-balance, dq_f from f_hat."""
+        denom = float(self.h_q @ dq_f) + self.h_l
+        if abs(denom) < 1e-300:
+            raise StepFailure(f"{self.name}: the constraint is blind to the load")
+        return (self.tau - float(self.h_q @ dq_r)) / denom
 
     def correction(self, Dq, Dl, dq_r, dq_f) -> float:
         denom = self.h_q @ dq_f + self.h_l

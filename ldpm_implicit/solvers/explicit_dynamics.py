@@ -17,37 +17,39 @@ equation holds exactly (``out_of_balance`` = 0); how far from quasi-static the r
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
+from ..settings import Checked, setting
 from .energy import Committed, Energy, account, elastic_energy
+from .path import PathResult, PathSettings, Peak, StepRecord, target_reached
+from .problem import CONCRETE_DENSITY, PathProblem
 from .static import System, respond
-from .stepping import restore, run_steps
+from .stepping import PeakMixin
 
+NAME = "explicit_dynamics"
 # the loop's state between two steps: what a checkpoint keeps, a resumed run restores
-DYNAMICS_LOOP = ("q", "v", "f_old", "t", "n", "peak", "passed_peak", "energy",
-                 "damping_work", "records", "state")
+DYNAMICS_LOOP = ("q", "v", "f_old", "t", "n", "track", "energy", "damping_work", "records",
+                 "state")
+SAFETY = 0.8             # dt = SAFETY x 2 / omega_max (Settings.safety's default, relax's)
+NOISE_FLOOR = 0.1        # x sigma_t x width: a load below it is dynamic noise, not a peak
 
 
 @dataclass(frozen=True)
-class DynamicsSettings:
-    density: float = 2.4e-9          # t/mm^3 (N, mm, s units): concrete
-    damping: float = 0.01            # zeta at the first axial mode (mass proportional)
-    periods_per_permil: float = 15.0  # axial periods per 1e-3 of axial strain
-    safety: float = 0.8              # dt = safety x 2 / omega_max
-    record_every: int = 20           # steps between curve rows
+class Settings(Checked):
+    """Explicit dynamics' ``[solver.explicit_dynamics]``: the loading rate and damping."""
 
+    SECTION: ClassVar[str] = "solver.explicit_dynamics"
 
-def lumped_masses(lattice, density: float) -> np.ndarray:
-    """(n_dofs,) masses of (u, v, theta) per body: m, m, J for cells; platens 0."""
-    m = density * lattice.cell_area
-    out = np.zeros(3 * (lattice.n_cells + 2))
-    out[0:3 * lattice.n_cells:3] = m
-    out[1:3 * lattice.n_cells:3] = m
-    out[2:3 * lattice.n_cells:3] = m * lattice.cell_area / (2 * np.pi)
-    return out
+    damping: float = setting(0.01, lo=0.0, hi=1.0,
+                             doc="zeta at the first axial mode (mass proportional)")
+    periods_per_permil: float = setting(15.0, lo=1.0, hi=1e4,
+                                        doc="axial periods per 1e-3 of axial strain")
+    safety: float = setting(SAFETY, lo=0.0, hi=1.0, lo_open=True,
+                            doc="dt = safety x 2 / omega_max")
+    record_every: int = setting(20, lo=1, hi=10**6, doc="explicit steps between curve rows")
 
 
 def axial_period(params, height: float, density: float) -> float:
@@ -71,42 +73,30 @@ def _omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
     return float(np.sqrt(np.max(full[dyn] / mass[dyn])))
 
 
-def explicit_path(system: System, settings, height: float, width: float,
-                  gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                  on_step: Callable | None = None, masses: np.ndarray | None = None,
-                  on_checkpoint: Callable | None = None, resume: dict | None = None):
-    """Trace the load path by explicit dynamics; ``settings`` is a driver.PathSettings
-    (``dynamics`` holds this scheme's). Returns a driver.PathResult. on_checkpoint and
-    resume: as driver.follow_path's, at the recorded steps (the state: DYNAMICS_LOOP)."""
-    scheme = ExplicitScheme(system, settings, height, width, gauge, lateral, masses)
-    if resume is not None:
-        restore(scheme, resume)
-    return run_steps(scheme, settings, height, width, on_step, on_checkpoint)
-
-
-class ExplicitScheme:
+class ExplicitScheme(PeakMixin):
     """Central-difference steps behind the step interface of stepping.py: an attempt is one
     explicit step, accepted (a curve row) every ``record_every`` steps and at a target."""
 
     LOOP = DYNAMICS_LOOP
 
-    def __init__(self, system: System, settings, height: float, width: float,
-                 gauge: np.ndarray | None, lateral: np.ndarray | None,
-                 masses: np.ndarray | None):
+    def __init__(self, problem: PathProblem, path: PathSettings,
+                 settings: Settings | None = None):
+        system, masses = problem.system, problem.masses
         if system.assembler.size > 1:
             raise ValueError("scheme = 'explicit_dynamics' runs on one rank")
         if masses is None:
             raise ValueError("explicit dynamics needs the cell masses")
-        self.system, self.settings, self.height, self.width = system, settings, height, width
-        self.ds = ds = settings.dynamics
+        self.system, self.path = system, path
+        self.height, self.width = height, width = problem.height, problem.width
+        self.ds = ds = settings or Settings()
         model, asm = system.model, system.assembler
         self.f_hat = f_hat = model.load_direction
         self.driven = int(np.flatnonzero(f_hat)[0])          # the top platen's loaded DOF
         self.dyn = dyn = asm.free[asm.free != self.driven]
-        self.report = lateral if lateral is not None else gauge
+        self.report = problem.reported
         self.masses = masses
         self.dt = ds.safety * 2.0 / _omega_max(system, masses, dyn)
-        period = axial_period(model.params, height, ds.density)
+        period = axial_period(model.params, height, problem.density)
         self.v0 = 1e-3 * height / (ds.periods_per_permil * period)
         self.t_ramp = 2 * period
         self.c_damp = 2 * ds.damping * (2 * np.pi / period)
@@ -118,14 +108,11 @@ class ExplicitScheme:
         self.energy = Energy(len(system.points))
         self.damping_work = 0.0
         self.records = []
-        self.t, self.n, self.peak, self.passed_peak = 0.0, 0, 0.0, False
-        self.floor = 0.1 * model.params.sigma_t * width
+        self.t, self.n = 0.0, 0
+        self.track = Peak(floor=NOISE_FLOOR * model.params.sigma_t * width)
         # max_steps counts curve rows, as for the other schemes (a row every record_every
         # explicit steps): a run cut at row n is the same run as a longer one up to it
-        self.max_steps = settings.max_steps
-        from .driver import target_reached  # (driver imports this module)
-
-        self._target_reached = target_reached
+        self.max_steps = path.max_steps
 
     @property
     def step(self) -> int:
@@ -136,7 +123,7 @@ class ExplicitScheme:
         """One explicit step, committed; returns its platen force where a curve row is due
         (every ``record_every`` steps, and where a target is reached), else None."""
         system, dt, f_hat, driven, dyn = self.system, self.dt, self.f_hat, self.driven, self.dyn
-        settings, masses, v = self.settings, self.masses, self.v
+        masses, v = self.masses, self.v
         t_mid = self.t + 0.5 * dt
         vel = self.v0 * (0.5 * (1 - np.cos(np.pi * min(t_mid, self.t_ramp) / self.t_ramp))
                          if t_mid < self.t_ramp else 1.0)
@@ -153,40 +140,33 @@ class ExplicitScheme:
                 lam_old, self.f_old, f_hat)
         system.state = res.state
         self.q, self.v, self.f_old, self.t, self.n = q_new, v_new, f_new, self.t + dt, self.n + 1
-        self.peak = max(self.peak, lam_new)
-        # (dynamic noise before the load builds up is no peak)
-        self.passed_peak = self.passed_peak or (self.peak > self.floor
-                                                and lam_new < 0.98 * self.peak)
+        self.track.update(lam_new)       # every explicit step (the loop's: every row)
         d = float(f_hat @ self.q)
         lateral = abs(float(self.report @ self.q)) / self.width if self.report is not None \
             else 0.0
-        done = self._target_reached(settings, lam_new, self.peak, self.passed_peak, d,
+        done = target_reached(self.path, lam_new, self.peak, self.passed_peak, d,
                                     self.height, lateral)
         return lam_new if self.n % self.ds.record_every == 0 or done else None
 
-    def commit(self, lam: float):
-        from .driver import StepRecord
-
+    def commit(self, lam: float) -> StepRecord:
         system, dyn, report = self.system, self.dyn, self.report
         kinetic = 0.5 * float(np.sum(self.masses[dyn] * self.v[dyn] ** 2))
-        return StepRecord(len(self.records) + 1, lam, float(self.f_hat @ self.q),
-                          float(report @ self.q) if report is not None else 0.0,
-                          self.energy.external, self.energy.internal,
-                          elastic_energy(system, system.state).sum(),
-                          self.energy.tension.sum(), self.energy.compression.sum(),
-                          self.ds.record_every, "explicit_dynamics", self.dt, False,
-                          self.damping_work, 0.0, kinetic)
+        return StepRecord(
+            step=len(self.records) + 1, force=lam, displacement=float(self.f_hat @ self.q),
+            gauge=float(report @ self.q) if report is not None else 0.0,
+            external_work=self.energy.external, internal_work=self.energy.internal,
+            elastic_energy=elastic_energy(system, system.state).sum(),
+            dissipated_tension=self.energy.tension.sum(),
+            dissipated_compression=self.energy.compression.sum(),
+            iterations=self.ds.record_every, control="explicit_dynamics", step_length=self.dt,
+            jump=False, viscous=self.damping_work, out_of_balance=0.0, kinetic=kinetic)
 
     def next_length(self, rec) -> None:
         return None                       # a fixed time step
 
-    def result(self, stop: str, complete: bool, wall: float):
-        from .driver import PathResult
-
-        out = PathResult(self.records, stop, [], self.n, 0, wall, self.q, complete=complete)
-        out.evaluations = self.n
-        out.time_step = self.dt
-        return out
+    def result(self, stop: str, complete: bool, wall: float) -> PathResult:
+        return PathResult(self.records, stop, [], self.n, 0, wall, self.q, complete=complete,
+                          evaluations=self.n, time_step=self.dt)
 
 
 @dataclass
@@ -205,7 +185,7 @@ class Passage:
 
 def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
           energy: Energy, scale: float, tolerance: float, height: float,
-          damping: float = 0.5, max_periods: float = 40.0, density: float = 2.4e-9,
+          damping: float = 0.5, max_periods: float = 40.0, density: float = CONCRETE_DENSITY,
           weight: np.ndarray | None = None) -> Passage:
     """A dynamic passage at a fixed platen: from (q, its committed state), damped explicit
     dynamics of the cells (lumped ``masses``, mass damping ``damping`` x critical at the first
@@ -220,7 +200,7 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
     f_hat = model.load_direction
     driven = int(np.flatnonzero(f_hat)[0])
     dyn = asm.free[asm.free != driven]
-    dt = 0.8 * 2.0 / _omega_max(system, masses, dyn)
+    dt = SAFETY * 2.0 / _omega_max(system, masses, dyn)
     period = axial_period(model.params, height, density)
     c_damp = 2 * damping * (2 * np.pi / period)
     minv = np.zeros(model.n_dofs)
@@ -245,3 +225,6 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
         err = float(np.max(np.abs(f_int[dyn] * wd))) / scale
     work += 0.5 * float(np.sum(masses[dyn] * v[dyn] ** 2))
     return Passage(q, lam, f_int, system.state, n, err, work)
+
+
+Scheme = ExplicitScheme

@@ -35,11 +35,11 @@ specimen, which grows monotonically through snap-backs).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from .controls import LINEAR_CONTROLS
 from .energy import (
     Committed,
     Energy,
@@ -49,6 +49,7 @@ from .energy import (
     snapshot_energy,
 )
 from .implex_law import (
+    Trial,
     balance_weights,
     chords,
     correct,
@@ -58,117 +59,89 @@ from .implex_law import (
     own_error,
 )
 from .implex_passage import dynamic_passage
-from .static import System, respond, solve_free
-from .stepping import SchemeStop, restore, run_steps
+from .implex_settings import Settings
+from .path import PathResult, PathSettings, Peak, StepRecord, first_event
+from .problem import PathProblem
+from .static import respond, solve_free
+from .stepping import PeakMixin, SchemeStop
 
+NAME = "implex"
+CONTROLS = LINEAR_CONTROLS
 # the loop's state between two steps: what a checkpoint keeps, a resumed run restores
 IMPLEX_LOOP = ("q", "lam", "f_n", "energy", "records", "failures", "eps_n", "de_last",
-               "de_prev", "ds_last", "tau_last", "tau", "c", "peak", "passed_peak",
-               "factorizations", "corrections", "trusted", "jump_work", "step", "gauge",
-               "damping_work", "evaluations", "over_run", "corrected", "state")
+               "de_prev", "ds_last", "tau_last", "tau", "c", "track", "factorizations",
+               "corrections", "trusted", "jump_work", "step", "gauge", "damping_work",
+               "evaluations", "over_run", "corrected", "state")
+# the step-length rules' numbers (docs/solvers.md, "IMPL-EX's step length")
+FORCE_FLOOR = 1e-3       # x sigma_t x width: the least force a step's error is judged by
+SAFETY = 0.9             # a step aims at 0.9 x the length its error suggests
+MOST_CUT = 0.2           # a retried step at least 0.2 x the one it retries
+HELPS = 0.8              # a shorter retry must cut the error to below 0.8 x the last
+NEAR_SHORTEST = 4.0      # a step under 4 x the shortest is "near the shortest" ...
+OUT_OF_SHORTEST = 1.5    # ... and grows by 1.5 x, whatever its error
+HALVE = 0.5              # a marked step before the peak halves the next
+OVER_RUN_CORRECTED = 2   # from the 2nd marked step in a row, corrections are taken again
 
 
-@dataclass(frozen=True)
-class ImplexSettings:
-    """Step control of the IMPL-EX scheme (tolerances x the largest platen force so far)."""
-
-    tolerance: float = 0.01          # out-of-balance a step may leave (unmarked)
-    target: float = 0.002            # the step length aims at this out-of-balance
-    grow: float = 2.0                # at most x this per step
-    min_step: float = 0.05           # x the control's first step: below it, a jump
-    max_growth: float = 50.0         # step <= this x the control's first step
-    corrections: int = 3             # secant iterations on the full law (a factorization each)
-    correct_above: float = 0.003     # ... where a step's out-of-balance is over this
-    correct_after_jump: bool = False  # ... also on a step that follows a marked one
-    feedback: float = 0.5            # share of the last step's out-of-balance a step corrects
-    energy_tolerance: float = 0.002  # a step's out-of-balance work, x the external work
-    min_stiffness: float = 3e-4      # x E0: a least facet stiffness of a step's matrix (0: off)
-    diverged: float = 0.1            # out-of-balance at which a step takes a dynamic passage
-    stuck_steps: int = 0             # > 0: or the n-th in a row over the tolerance (off)
-    passage_strain: float = 10.0     # a passage's start: facet strain increments <= this x
-    #                                  sigma_t / E0 along the failed step
-    extrapolate: bool = True         # the branch taken at the extrapolated strains
-    extrapolate_growth: float = 1.0  # ... with the growth of a point's increments, at most
-    #                                  this x the first-order increment (0: off; docs/solvers.md)
-    chord: bool = False              # points whose last two increments alternate answer
-    #                                  with the chord of their last increment (off:
-    #                                  docs/solvers.md, "Chords for alternating points")
-    softening_below: float = 0.9     # past the peak and below this x it (a 2 % drop can be
-    #                                  a dip before the peak), the next three rules act:
-    softening_target: float = 0.008  # ... the step length aims at this out-of-balance
-    chord_after: int = 3             # > 0: ... on a step after this many marked in a row
-    corrections_first: bool = True   # a step over the tolerance takes its corrections before
-    #                                  any shortening, kept at its length if they bring it
-    #                                  within
-    grow_corrected: float = 1.5      # the next step after a step so kept: x at least this
-    mark_openings: bool = True       # a step in which a cracked facet opens from compression
-    #                                  and loses its shear (docs/theory.md, "Friction's shear
-    #                                  at an opening crack") is marked (docs/solvers.md,
-    #                                  "Marking the steps that cross the law's jump")
-    opening_shear: float = 1.0       # MPa: ... a committed |sigma_T| over this, after the step
-    #                                  under 0.2 x it
-    balance: str = "dofs"            # the out-of-balance measure: "dofs" (each DOF's residual,
-    #                                  a cell's moment in N mm/mm) or "forces" (the moments
-    #                                  over the cells' radii of gyration; docs/solvers.md,
-    #                                  "The out-of-balance of the rotations")
-    softening_balance: str = "forces"  # ... on the softening branch (the rules above)
-
-
-def implex_path(system: System, settings, height: float, width: float,
-                gauge: np.ndarray | None = None, lateral: np.ndarray | None = None,
-                on_step: Callable | None = None, on_checkpoint: Callable | None = None,
-                resume: dict | None = None, masses: np.ndarray | None = None):
-    """Trace the load path with IMPL-EX steps; ``settings`` is a driver.PathSettings (its
-    ``implex`` field holds the step control). Returns a driver.PathResult. on_checkpoint and
-    resume: as driver.follow_path's (the loop's state is IMPLEX_LOOP). masses: the cells'
-    lumped masses, for dynamic passages where a step finds no equilibrium (else such a run
-    stops as diverged)."""
-    scheme = ImplexScheme(system, settings, height, width, gauge, lateral, masses)
-    if resume is not None:
-        restore(scheme, resume)
-    return run_steps(scheme, settings, height, width, on_step, on_checkpoint)
+def step_factor(ix: Settings, err: float, tau: float, min_tau: float, passed_peak: bool,
+                softening: bool, corrected: bool) -> float:
+    """The next step's length over this one's (its rule: docs/solvers.md, "IMPL-EX's step
+    length"): grow below the target (``softening_target`` on the softening branch), hold
+    between it and the tolerance, halve over it before the peak; near the shortest step
+    grow out of it; past the peak an error within the target never shortens the step, and
+    a step kept by its corrections grows by at least ``grow_corrected``. ``err``: the step's
+    error (past the peak its own error)."""
+    target = ix.softening_target if softening else ix.target
+    near_shortest = tau < NEAR_SHORTEST * min_tau
+    if err <= target:
+        factor = ix.grow if err <= 0 else min(ix.grow, SAFETY * np.sqrt(target / err))
+        if passed_peak:
+            factor = max(factor, OUT_OF_SHORTEST if near_shortest else 1.0)
+    elif near_shortest:
+        factor = OUT_OF_SHORTEST
+    else:
+        factor = 1.0 if err <= ix.tolerance or passed_peak else HALVE
+    if corrected and err <= ix.tolerance:
+        factor = max(factor, ix.grow_corrected)
+    return factor
 
 
 @dataclass
 class _Step:
-    """An accepted IMPL-EX step before it is booked: the new displacements, load, internal
-    force, the full law's response there, its error, its increment of the free DOFs, the
-    dynamic passage it took (or None) and its own error (what its length is judged by)."""
+    """An accepted IMPL-EX step before it is booked: its solved trial (q, lam, f_int, the
+    full law's response, error, the increment of the free DOFs, the dynamic passage it
+    took) and its own error (what its length is judged by past the peak)."""
 
-    q: np.ndarray
-    lam: float
-    f_int: np.ndarray
-    res: object
-    err: float
-    Dq: np.ndarray
-    passage: object = None
+    trial: Trial
     own: float = float("nan")
 
 
-class ImplexScheme:
+class ImplexScheme(PeakMixin):
     """IMPL-EX steps behind the step interface of stepping.py."""
 
     LOOP = IMPLEX_LOOP
 
-    def __init__(self, system: System, settings, height: float, width: float,
-                 gauge: np.ndarray | None, lateral: np.ndarray | None,
-                 masses: np.ndarray | None):
-        self.system, self.settings, self.height, self.masses = system, settings, height, masses
-        self.ix: ImplexSettings = settings.implex
+    def __init__(self, problem: PathProblem, path: PathSettings,
+                 settings: Settings | None = None):
+        system, height, width = problem.system, problem.height, problem.width
+        self.system, self.path, self.height = system, path, height
+        self.masses, self.density = problem.masses, problem.density
+        self.ix = ix = settings or Settings()
         model, asm = system.model, system.assembler
         self.fh = fh = model.load_direction[asm.free]
-        self.report = lateral if lateral is not None else gauge
-        self.max_steps = settings.max_steps
+        self.report = problem.reported
+        self.max_steps = path.max_steps
         npts = len(system.points)
         self.q, self.lam = np.zeros(model.n_dofs), 0.0
         self.f_n = np.zeros(model.n_dofs)
         respond(system, self.q)
         dq_unit = solve_free(system, fh)
         dq_unit /= float(fh @ dq_unit)
-        self.control = control = settings.control
-        if control not in ("displacement", "indirect"):
+        self.control = control = path.control
+        if control not in CONTROLS:
             raise ValueError(f"scheme = 'implex' needs control = 'displacement' or "
                              f"'indirect', not {control!r}")
+        gauge = problem.gauge
         if control == "indirect":
             if gauge is None:
                 raise ValueError("indirect control needs a gauge")
@@ -176,20 +149,18 @@ class ImplexScheme:
                 gauge = -gauge
         self.gauge = gauge
         self.c_ctrl = fh if control == "displacement" else gauge[asm.free]
-        tau0 = settings.initial_strain_step * height
+        tau0 = path.initial_strain_step * height
         # the control's first step (its unit)
         self.first = tau0 * abs(float(self.c_ctrl @ dq_unit))
-        from .driver import _first_event
-
-        event = _first_event(system, dq_unit, asm.free, model.n_dofs)
-        self.tau = (min(event, settings.max_axial_strain * height) if np.isfinite(event)
+        event = first_event(system, dq_unit, asm.free, model.n_dofs)
+        self.tau = (min(event, path.max_axial_strain * height) if np.isfinite(event)
                     else tau0)
         self.c = fh
-        self.floor = 1e-3 * model.params.sigma_t * width
+        self.floor = FORCE_FLOOR * model.params.sigma_t * width
         # the out-of-balance measures' factors, all DOFs and the free ones (None: as they
         # are), before the softening branch and on it
         self.weights = {}
-        for softening, measure in ((False, self.ix.balance), (True, self.ix.softening_balance)):
+        for softening, measure in ((False, ix.balance), (True, ix.softening_balance)):
             w = balance_weights(system, measure)
             self.weights[softening] = (w, None if w is None else w[asm.free])
         self.energy = Energy(npts)
@@ -198,7 +169,7 @@ class ImplexScheme:
         self.de_last = self.de_prev = np.zeros((3, npts))
         self.ds_last = np.zeros((2, npts))   # the last step's stress increments (MPa)
         self.tau_last = 0.0           # the last step's increment of the current control
-        self.peak, self.passed_peak = 0.0, False
+        self.track = Peak()
         self.factorizations = self.corrections = 0
         self.trusted = True
         self.jump_work = self.damping_work = 0.0
@@ -222,7 +193,8 @@ class ImplexScheme:
         """``weight_all`` at the free DOFs."""
         return self.weights[self.softening()][1]
 
-    # ---- predict and solve; accept, shorten or take a passage
+    # ---- predict and solve; accept, shorten or take a passage (docs/solvers.md, "IMPL-EX's
+    # step": why each rule, measured)
     def attempt(self) -> _Step:
         system, ix, fh = self.system, self.ix, self.fh
         asm = system.assembler
@@ -232,9 +204,7 @@ class ImplexScheme:
         min_tau = self.min_tau = ix.min_step * (self.first if self.step > 0 else tau)
         last_err = np.inf
         # inside a run of marked steps past the peak the alternating points answer with
-        # their chords: such runs are two-step cycles of points switching branch (without
-        # it, with the corrections first, two paper specimens booked -56 % and -17 % of
-        # their external work as jump work in runs of 3345 and 4253 marked steps)
+        # their chords (two-step cycles of points switching branch)
         softening = self.softening()
         chord = (chords(system, self.de_last, self.de_prev, self.ds_last, ix.min_stiffness)
                  if ix.chord or (ix.chord_after > 0 and softening
@@ -248,74 +218,63 @@ class ImplexScheme:
             # after a marked step the last increment is no guide: no extrapolation
             r = (tau / self.tau_last if self.tau_last > 0 and ix.extrapolate and self.trusted
                  else 0.0)
-            q_new, lam_new, f_new, res, err, Dq, zero = linear_step(
-                system, q, lam, extrapolated(self.eps_n, self.de_last, self.de_prev, r,
-                                            ix.extrapolate_growth), tau,
-                c, scale, floor, carry, ix.min_stiffness, chord=chord, weight=self.weight)
+            t = linear_step(system, q, lam, extrapolated(self.eps_n, self.de_last,
+                                                         self.de_prev, r,
+                                                         ix.extrapolate_growth),
+                            tau, c, scale, floor, carry, ix.min_stiffness, chord=chord,
+                            weight=self.weight)
+            Dq, zero = t.Dq, t.zero
             self.factorizations += 1
-            # past the peak the error of a plateau step hardly depends on its length (a
-            # paper circles specimen at 0.48 x peak: 1.0-1.6 % for 0.25-16 x the step,
-            # 0.08 % after three corrections at any of them), so its corrections come
-            # before any shortening: a long step and a few corrections cost less than many
-            # short ones (docs/solvers.md, "Corrections first")
-            if (not tried_first and ix.corrections_first and softening and err > ix.tolerance
-                    and np.isfinite(err) and (self.trusted or self.over_run >= 2)):
+            # past the peak a plateau step's error hardly depends on its length: its
+            # corrections come before any shortening
+            if (not tried_first and ix.corrections_first and softening and t.err > ix.tolerance
+                    and np.isfinite(t.err)
+                    and (self.trusted or self.over_run >= OVER_RUN_CORRECTED)):
                 tried_first = True
-                *best, n = correct(system, q_new, lam_new, f_new, res, err, c, ix, scale,
-                                   floor, chord, self.weight)
-                self.factorizations += n
-                self.corrections += n
-                if best[4] <= ix.tolerance:
-                    q_new, lam_new, f_new, res, err = best
-                    zero = None
+                best = correct(system, t, c, ix, scale, floor, chord, self.weight)
+                self.factorizations += best.factorizations
+                self.corrections += best.factorizations
+                if best.err <= ix.tolerance:
+                    t, zero = best, None
                     self.corrected = True
                     break
+            err = t.err
             if (err <= ix.tolerance or tau <= min_tau * (1 + 1e-12) or not np.isfinite(err)
-                    or err > 0.8 * last_err):
+                    or err > HELPS * last_err):
                 break      # in tolerance, at the shortest step, or shortening did not help
             last_err = err
             # the out-of-balance grows about as tau^2 (first-order scheme, a smooth path)
-            tau = max(min_tau, tau * max(0.2, 0.9 * np.sqrt(ix.target / err)))
+            tau = max(min_tau, tau * max(MOST_CUT, SAFETY * np.sqrt(ix.target / err)))
         self.tau = tau
-        if (err > ix.tolerance or not np.isfinite(err)) and r > 0:
-            # the extrapolation may be what failed (a snap-back's last increment is large
-            # against its control step): the same step linearised at the committed state
+        if (t.err > ix.tolerance or not np.isfinite(t.err)) and r > 0:
+            # the extrapolation may be what failed: the same step linearised at the
+            # committed state
             alt = linear_step(system, q, lam, self.eps_n, tau, c, scale, floor, carry,
                               ix.min_stiffness, chord=chord, weight=self.weight)
             self.factorizations += 1
-            if alt[4] < err or not np.isfinite(err):
-                q_new, lam_new, f_new, res, err, Dq, zero = alt
-        # after one marked step, where the law's jumps leave errors that no iteration
-        # removes, corrections are skipped unless the step is over `diverged` (measured on a
-        # paper circles specimen: to 20 % post-peak 4030 factorizations against 7616, the
-        # same peak); after two or more in a row they are not (skipped there too, a paper
-        # ellipses_2 specimen sat in a 2-4 step cycle of 1.6-2.0 % for 4000 steps)
-        if (err > ix.correct_above and np.isfinite(err) and zero is not None
-                and (self.trusted or self.over_run >= 2 or ix.correct_after_jump
-                     or err > ix.diverged)):
+            if alt.err < t.err or not np.isfinite(t.err):
+                t, Dq, zero = alt, alt.Dq, alt.zero
+        # after one marked step corrections are skipped unless the step is over `diverged`;
+        # after two or more in a row they are not
+        if (t.err > ix.correct_above and np.isfinite(t.err) and zero is not None
+                and (self.trusted or self.over_run >= OVER_RUN_CORRECTED
+                     or ix.correct_after_jump or t.err > ix.diverged)):
             # a few secant iterations on the full law (each one factorization), the branch
             # taken at the iterate: cheaper than the shorter steps that would be needed
-            q_new, lam_new, f_new, res, err, n = correct(system, q_new, lam_new, f_new, res,
-                                                          err, c, ix, scale, floor, chord,
-                                                          self.weight)
-            self.factorizations += n
-            self.corrections += n
+            t = correct(system, t, c, ix, scale, floor, chord, self.weight)
+            self.factorizations += t.factorizations
+            self.corrections += t.factorizations
             zero = None                   # the corrections' error is all the step's
         passage = None
         # a step over `diverged` has no equilibrium near it; so, optionally, has the
-        # `stuck_steps`-th in a row over the tolerance after the peak (off by default:
-        # measured, it took a paper circles specimen to 20 % post-peak in 2322 steps instead
-        # of 2729 and 84 s instead of 234 s, where 760 steps sat at 1.8 %, but it put a
-        # 30 x 60 mm specimen onto a branch that regained 0.99 x its peak out to 2 % strain,
-        # from either start of the passage)
-        stuck = (ix.stuck_steps > 0 and self.passed_peak and err > ix.tolerance
+        # `stuck_steps`-th in a row over the tolerance after the peak (off by default)
+        stuck = (ix.stuck_steps > 0 and self.passed_peak and t.err > ix.tolerance
                  and self.over_run + 1 >= ix.stuck_steps)
-        if (np.isfinite(err) and (err > ix.diverged or stuck) and self.masses is not None
+        if (np.isfinite(t.err) and (t.err > ix.diverged or stuck) and self.masses is not None
                 and asm.size == 1):
-            # (a fragment released: marking it and going on once ran a paper specimen's
-            # load to 3.4 x its peak)
-            q_new, lam_new, f_new, res, err, passage = dynamic_passage(
-                self, q, lam, q_new, err, scale, floor)
+            t = dynamic_passage(self, q, lam, t.q, t.err, scale, floor)
+            passage = t.passage
+        err = t.err
         if not np.isfinite(err) or err > ix.diverged:
             # no balance to mark any more, and no passage to it: stop, keep what is sound
             raise SchemeStop(
@@ -326,24 +285,23 @@ class ImplexScheme:
                 + ": the path diverged (incomplete)")
         own = err
         if self.passed_peak and zero is not None and passage is None:
-            own = min(err, own_error(system, q, lam, zero, r_n, f_new, lam_new, scale, floor,
+            own = min(err, own_error(system, q, lam, zero, r_n, t.f_int, t.lam, scale, floor,
                                      self.weight))
-        return _Step(q_new, lam_new, f_new, res, err, Dq, passage, own)
+        t.Dq, t.passage = Dq, passage
+        return _Step(t, own)
 
     # ---- book the step: energies, the marks, the history
-    def commit(self, s: _Step):
-        from .driver import StepRecord
-
+    def commit(self, accepted: _Step) -> StepRecord:
         system, ix = self.system, self.ix
         model, asm = system.model, system.assembler
         f_hat = model.load_direction
         q, lam, energy = self.q, self.lam, self.energy
+        s = accepted.trial
         passage, err = s.passage, s.err
         jump = err > ix.tolerance or passage is not None
         # a step across the law's jump at an opening crack, in balance: marked, its
         # out-of-balance work booked as jump work, its extrapolation kept (the jump is the
-        # law's, not the step's)
-        # (each rank sees its own points: any rank's opening marks the step on all)
+        # law's, not the step's); any rank's opening marks the step on all
         opening = (ix.mark_openings and not jump
                    and asm.sum_over_ranks(float(opened_losing_shear(
                        system.state, s.res.state, ix.opening_shear))) > 0)
@@ -367,9 +325,7 @@ class ImplexScheme:
         if passage is None:
             account(energy, system, committed, q, lam, self.f_n, f_hat)
         # the work the out-of-balance force did in the step: a step in balance whose cells
-        # moved far (a fragment released) is a jump too (measured: one such step held 6 %
-        # of a specimen's external work)
-        # (a passage's work is booked already: the step's along the law, the damping's)
+        # moved far (a fragment released) is a jump too (a passage's work is booked already)
         residual_work = energy.external - energy.internal - before
         if (passage is None and not jump
                 and abs(residual_work) > ix.energy_tolerance * abs(energy.external)):
@@ -402,78 +358,41 @@ class ImplexScheme:
         self.q, self.lam, self.f_n = s.q, s.lam, s.f_int
         system.state = s.res.state
         self.Dq = s.Dq
-        stored = asm.sum_over_ranks(elastic_energy(system, system.state).sum())
         report = self.report
-        rec = StepRecord(step, s.lam, float(f_hat @ s.q),
-                         float(report @ s.q) if report is not None else 0.0,
-                         energy.external, energy.internal, stored,
-                         asm.sum_over_ranks(energy.tension.sum()),
-                         asm.sum_over_ranks(energy.compression.sum()),
-                         1, self.control if step > 1 else "displacement", self.tau, jump,
-                         self.damping_work)
-        rec.out_of_balance = err
-        rec.step_error = s.own
-        rec.corrected = self.corrected
-        rec.jump_work = self.jump_work
-        return rec
+        return StepRecord(
+            step=step, force=s.lam, displacement=float(f_hat @ s.q),
+            gauge=float(report @ s.q) if report is not None else 0.0,
+            external_work=energy.external, internal_work=energy.internal,
+            elastic_energy=asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
+            dissipated_tension=asm.sum_over_ranks(energy.tension.sum()),
+            dissipated_compression=asm.sum_over_ranks(energy.compression.sum()),
+            iterations=1, control=self.control if step > 1 else "displacement",
+            step_length=self.tau, jump=jump, viscous=self.damping_work,
+            out_of_balance=err, step_error=accepted.own, corrected=self.corrected,
+            jump_work=self.jump_work)
 
     # ---- the next step: the control, and its length from this step's error
-    def next_length(self, rec) -> None:
+    def next_length(self, rec: StepRecord) -> None:
         ix, err, tau, min_tau = self.ix, rec.out_of_balance, self.tau, self.min_tau
         if self.passed_peak and np.isfinite(rec.step_error):
             err = rec.step_error           # past the peak: the step's own error (attempt)
-        self.peak = max(self.peak, self.lam)
-        self.passed_peak = self.passed_peak or self.lam < 0.98 * self.peak
         if self.step == 1:                # from the first event on, the run's own control
             self.c = self.c_ctrl
         self.tau_last = float(self.c @ self.Dq)
         if self.step == 1:
             self.tau = self.first
         else:
-            # grow below the target, hold between it and the tolerance, else halve; near
-            # the shortest step an error over the target is not the step's (shorter
-            # ones leave as much: measured, 35 % of the steps of a paper specimen sat there;
-            # halving after each marked step there held two paper specimens at the shortest
-            # step for 10 000-17 000 steps), so the step grows out of it
-            # (past the peak an error within the target never shortens the next step:
-            # 0.9 sqrt(target / err) < 1 just below it held a paper circles specimen at the
-            # shortest step for 1288 of its 6677 steps; before it, that rule biased a small
-            # specimen's peak by +1.3 %)
-            # on the softening branch the error a step's corrections leave hardly depends on
-            # its length (it comes from points switching branch, not from the linearisation),
-            # so the step aims at a looser target there: aiming at `target` held the steps
-            # short for no smaller error (docs/solvers.md, "A looser target on the softening
-            # branch")
-            softening = self.softening()
-            target = ix.softening_target if softening else ix.target
-            if err <= target:
-                factor = ix.grow if err <= 0 else min(ix.grow, 0.9 * np.sqrt(target / err))
-                if self.passed_peak:
-                    factor = max(factor, 1.5 if tau < 4 * min_tau else 1.0)
-            elif tau < 4 * min_tau:
-                factor = 1.5
-            else:
-                # a marked step halves the next before the peak (holding it there biased a
-                # small specimen's peak by +1.8 %); after it, where the law's jumps leave
-                # errors no step removes, it holds (halving: 4766 steps against 1609 to 20 %
-                # post-peak on a paper circles specimen)
-                factor = 1.0 if err <= ix.tolerance or self.passed_peak else 0.5
-            if self.corrected and err <= ix.tolerance:
-                # the corrections stop at the target, so the error of a step they kept sits
-                # just under it and would hold the step: it grows (the plateau steps of the
-                # paper specimens stayed at a median 0.6-3 x the first step without this)
-                factor = max(factor, ix.grow_corrected)
+            factor = step_factor(ix, err, tau, min_tau, self.passed_peak, self.softening(),
+                                 self.corrected)
             self.tau = min(max(tau * factor, min_tau), ix.max_growth * self.first)
         # nothing to extrapolate from a step that went back
         self.tau_last = max(self.tau_last, 0.0)
         return None
 
-    def result(self, stop: str, complete: bool, wall: float):
-        from .driver import PathResult
+    def result(self, stop: str, complete: bool, wall: float) -> PathResult:
+        return PathResult(self.records, stop, self.failures, self.step + self.corrections,
+                          self.factorizations, wall, self.q, complete=complete,
+                          evaluations=self.evaluations)
 
-        out = PathResult(self.records, stop, self.failures, self.step, self.factorizations,
-                         wall, self.q)
-        out.complete = complete
-        out.iterations = self.step + self.corrections
-        out.evaluations = self.evaluations
-        return out
+
+Scheme = ImplexScheme

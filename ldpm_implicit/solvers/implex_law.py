@@ -4,17 +4,44 @@ strains; the step's bordered linear problem; the secant corrections on the full 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..mechanics.facet_law import tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate, force_weights
+from .controls import StepFailure, indirect_control
+from .implex_settings import Settings
 from .linear import SolverError
 from .static import System, respond, solve_free
 
-if TYPE_CHECKING:
-    from .implex import ImplexSettings
+
+@dataclass
+class Trial:
+    """A solved step (or an iterate of one): the displacements ``q``, load ``lam``, internal
+    force ``f_int``, the full law's ``res``ponse there and its out-of-balance ``err`` (x the
+    scale); ``Dq``: the step's increment of the free DOFs and ``zero``: (Dq0, Dl0), the same
+    solve at a zero length (linear_step's; None after corrections); ``factorizations`` it
+    took; ``passage``: the dynamic passage it ended with (implex_passage), if any."""
+
+    q: np.ndarray
+    lam: float
+    f_int: np.ndarray
+    res: object
+    err: float
+    Dq: np.ndarray | None = None
+    zero: tuple | None = None
+    factorizations: int = 1
+    passage: object = None
+
+
+def bordered_load(c: np.ndarray, tau: float, a: np.ndarray, b: np.ndarray) -> float:
+    """The load increment that meets the linear control c . Dq = tau for Dq = a + Dl b (the
+    controls' bordered solve, controls.LinearConstraint.step_load)."""
+    try:
+        return indirect_control(c, tau).step_load(a, b)
+    except StepFailure:
+        raise SolverError("implex: the control is blind to the load") from None
 
 
 def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
@@ -156,7 +183,7 @@ def out_of_balance(residual: np.ndarray, lam: float, scale: float, floor: float,
 
 
 def balance_weights(system: System, measure: str) -> np.ndarray | None:
-    """The (n_dofs,) factors of the out-of-balance measure (``ImplexSettings.balance``):
+    """The (n_dofs,) factors of the out-of-balance measure (``implex_settings.Settings.balance``):
     None for "dofs" (each DOF's residual as it is: a cell's moment in N mm/mm against forces
     in N/mm, so it counts rho = 2-5 mm times the force at its radius of gyration that makes
     it); model.force_weights for "forces" (moments over rho; docs/solvers.md, "The
@@ -172,9 +199,8 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
                  min_stiffness: float = 0.0, chord=None, weight=None):
     """Solve the step's linear problem linearised at eps_star, K Dq = (lam + Dl) f_hat -
     f~(q_n), c . Dq = tau (one factorization, two solves), and evaluate the full law there:
-    (q, lam, f_int, response, out-of-balance / scale, Dq, (Dq0, Dl0)); Dq0, Dl0: the
-    solution of the same solve at tau = 0 (a zero-length step). chord: as linear_law's;
-    weight: the free DOFs' of ``balance_weights``."""
+    a Trial (its zero: the solution of the same solve at tau = 0, a zero-length step).
+    chord: as linear_law's; weight: the free DOFs' of ``balance_weights``."""
     asm = system.assembler
     free = asm.free
     fh = system.model.load_direction[free]
@@ -186,18 +212,15 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
         rhs = rhs + carry
     a0 = solve_free(system, rhs)
     b = solve_free(system, fh)
-    cb = float(c @ b)
-    if abs(cb) < 1e-300:
-        raise SolverError("implex: the control is blind to the load")
-    Dl = (tau - float(c @ a0)) / cb
+    Dl = bordered_load(c, tau, a0, b)
     Dq = a0 + Dl * b
     q_new = q.copy()
     q_new[free] += Dq
     f_new, res = law_at(system, q_new)      # (its tangent: for the corrections, if any)
     lam_new = lam + Dl
     err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor, weight)
-    l0 = -float(c @ a0) / cb
-    return q_new, lam_new, f_new, res, err, Dq, (a0 + l0 * b, l0)
+    l0 = bordered_load(c, 0.0, a0, b)
+    return Trial(q_new, lam_new, f_new, res, err, Dq, (a0 + l0 * b, l0))
 
 
 def law_at(system: System, q):
@@ -206,14 +229,15 @@ def law_at(system: System, q):
     return respond(system, q, "compression", assemble=False)
 
 
-def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, floor,
-            chord=None, weight=None):
+def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=None,
+            weight=None) -> Trial:
     """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
     constraint held (c . dq = 0), S the step's positive stiffness at the iterate (chord: as
-    linear_law's; weight: as linear_step's); returns the best iterate, its error and the
-    number of factorizations."""
+    linear_law's; weight: as linear_step's) from ``trial``; returns the best iterate, with
+    the number of factorizations the iterations took."""
     asm = system.assembler
     free, fh = asm.free, system.model.load_direction[asm.free]
+    q, lam, f, res, err = trial.q, trial.lam, trial.f_int, trial.res, trial.err
     best = (q, lam, f, res, err)
     n = 0
     # the law at the iterate with the tangent linear_law reads (``law_at``: linear_step's
@@ -225,7 +249,7 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
         n += 1
         da = solve_free(system, lam * fh - f[free])
         db = solve_free(system, fh)
-        dl = -float(c @ da) / float(c @ db)
+        dl = bordered_load(c, 0.0, da, db)
         q = q.copy()
         q[free] += da + dl * db
         lam = lam + dl
@@ -240,7 +264,7 @@ def correct(system: System, q, lam, f, res, err, c, ix: ImplexSettings, scale, f
             best = (q, lam, f, res, err)
         if err <= ix.target:
             break
-    return (*best, n)
+    return Trial(*best, factorizations=n)
 
 
 def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor,

@@ -10,15 +10,15 @@ import numpy as np
 
 from .energy import Committed, account_path
 from .explicit_dynamics import relax
-from .implex_law import out_of_balance
+from .implex_law import Trial, out_of_balance
 from .static import respond
 
 
 def dynamic_passage(scheme, q: np.ndarray, lam: float, q_new: np.ndarray, err: float,
-                    scale: float, floor: float):
+                    scale: float, floor: float) -> Trial:
     """The passage of an ImplexScheme from the committed (q, lam) after a step to q_new
-    that failed with out-of-balance ``err``: (q, lam, f_int, response, out-of-balance,
-    passage) where it ends, or where it started with ``err`` if it found no equilibrium
+    that failed with out-of-balance ``err``: the Trial where it ends (its ``passage`` the
+    explicit_dynamics.Passage), or where it started with ``err`` if it found no equilibrium
     either (passage.error over ``diverged``: the run stops). Books the start's work along
     the law as jump work, the damping's in ``damping_work``; commits the start's facet
     state.
@@ -46,7 +46,7 @@ def dynamic_passage(scheme, q: np.ndarray, lam: float, q_new: np.ndarray, err: f
     scheme.jump_work += energy.external - energy.internal - before
     system.state = res.state
     passage = relax(system, q_new, f_new, scheme.masses, energy, scale, ix.target,
-                    scheme.height, density=scheme.settings.dynamics.density,
+                    scheme.height, density=scheme.density,
                     weight=scheme.weight_all)
     if passage.error <= ix.diverged:       # marked; the next steps correct the rest
         scheme.damping_work += passage.damping_work
@@ -55,4 +55,4 @@ def dynamic_passage(scheme, q: np.ndarray, lam: float, q_new: np.ndarray, err: f
         res = SimpleNamespace(state=passage.state)
         err = out_of_balance(f_new[free] - lam_new * fh, lam_new, scale, floor,
                              scheme.weight)
-    return q_new, lam_new, f_new, res, err, passage
+    return Trial(q_new, lam_new, f_new, res, err, factorizations=0, passage=passage)

@@ -1,5 +1,25 @@
-"""Newton steps along the load path behind the step interface of stepping.py (the controls,
-step length, cuts and relaxation: the driver's docstring, docs/solvers.md).
+"""Newton steps along the load path behind the step interface of stepping.py
+(docs/solvers.md).
+
+Start: one elastic solve gives the platen displacement at which the first facet reaches its
+strength (path.first_event); the first step goes exactly there, so no step skips the onset of
+softening. Then the chosen control runs: ``arc_length`` and ``indirect`` at once (their first
+step length = what the initial displacement step would have been in their unit);
+``dissipation`` once the structure dissipates (Verhoosel et al. 2009): while the dissipation
+constraint is blind (tangent and secant still alike), a step is taken in displacement control.
+
+The facet state is committed only at converged steps. Step length: x ``grow`` after a step of
+at most ``easy_iterations`` iterations (2 x that while the step is shorter than the control's
+first step), halved after a failed attempt (at most ``max_cuts`` in a row, never below
+``min_step`` x the control's first step), and a step in which more than ``max_new_cracks`` of
+the points start to soften is cut too. With explicit softening (``softening``) the step is
+solved with the tensile history held (extrapolated from the last step, ``extrapolate``) and
+the full law committed after it; the step is halved while the residual that leaves exceeds
+``explicit_tolerance`` and halving reduces it. Where the control gives up and
+``relaxation_steps`` > 0, the platen is held and the structure relaxes through damped steps
+(a reported jump, the damping's work kept as ``viscous``; across a jump of the law, one
+linearly implicit step) until it is in equilibrium again. The run stops with a stated reason
+and keeps every converged step.
 
 An attempt solves one step by Newton-Raphson (newton.py) under the step's control and judges
 it: not converged, too many new cracks, or (explicit softening) the held history's residual
@@ -14,11 +34,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
+from typing import ClassVar
 
 import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_damage
+from ..settings import Checked, setting
 from .controls import (
+    CONTROLS,
     ArcLength,
     ExactDissipation,
     StepFailure,
@@ -27,18 +50,74 @@ from .controls import (
     indirect_control,
 )
 from .energy import Energy, account, elastic_energy
-from .newton import linearly_implicit_step, newton_step
-from .static import System, respond, solve_free
-from .stepping import SchemeStop
+from .newton import NewtonSettings, linearly_implicit_step, newton_step
+from .path import PathResult, PathSettings, Peak, StepRecord, first_event
+from .problem import PathProblem
+from .static import respond, solve_free
+from .stepping import PeakMixin, SchemeStop
 
-CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
+NAME = "newton"
 # the Newton loop's state between two steps: what a checkpoint keeps, a resumed run restores
 NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "records",
-               "failures", "tau", "first", "control", "psi", "prev_increment", "peak",
-               "passed_peak", "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
+               "failures", "tau", "first", "control", "psi", "prev_increment", "track",
+               "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
                "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
                "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
                "out_of_balance_step", "gauge", "state", "held")
+WRONG_BRANCH_STEPS = 3      # elastic unloading steps in a row past the peak: a wrong branch
+LOOSE_RUN = 5               # loose-tolerance steps in a row before a relaxation
+
+
+@dataclass(frozen=True)
+class Settings(Checked):
+    """The Newton scheme's ``[solver.newton]`` (steps in the control's unit, docs/solvers.md):
+    the iterations (``method``, tolerances), the step length (grow after an easy step, halve
+    after a failure), explicit softening and the relaxation where the control gives up."""
+
+    SECTION: ClassVar[str] = "solver.newton"
+
+    method: str = setting("full", choices=("full", "modified", "secant"),
+                          doc="full: the consistent tangent each iteration; modified: the "
+                              "step's first kept; secant: the secant facet stiffness")
+    arc_length: str = setting("cylindrical", choices=("cylindrical", "spherical"),
+                              doc="spherical: psi set from the first step")
+    max_iterations: int = setting(30, lo=1, hi=10**4)
+    tol_force: float = setting(1e-5, lo=0.0, hi=0.1, lo_open=True,
+                               doc="residual x the largest platen force so far")
+    tol_energy: float = setting(1e-12, lo=0.0, hi=0.1)
+    tol_force_loose: float = setting(1e-3, lo=0.0, hi=0.1,
+                                     doc="a stalled step's best iterate is accepted below it")
+    line_search: int = setting(4, lo=0, hi=100, doc="halvings of a correction at most")
+    grow: float = setting(1.5, lo=1.0, hi=10.0, doc="x the step after an easy one")
+    easy_iterations: int = setting(6, lo=1, hi=10**4)
+    max_growth: float = setting(30.0, lo=1.0, hi=1e6, doc="step <= this x the first")
+    max_cuts: int = setting(10, lo=0, hi=1000)
+    min_step: float = setting(1e-4, lo=0.0, hi=1.0, lo_open=True,
+                              doc="stop when the step is below this x the first")
+    jump_fraction: float = setting(0.25, lo=0.0, hi=1.0, lo_open=True,
+                                   doc="a drop of the load > this x the peak: a jump")
+    blind_ratio: float = setting(1e-3, lo=0.0, hi=1.0,
+                                 doc="dissipation control blind below this")
+    max_new_cracks: float = setting(0.005, lo=0.0, hi=1.0,
+                                    doc="fraction of points (>= 2) newly softening a step")
+    fallback: bool = setting(True, doc="retry a failed full-Newton step with secants")
+    softening: str = setting("implicit", choices=("implicit", "explicit"),
+                             doc="explicit: the tensile history held within each step")
+    explicit_tolerance: float = setting(0.005, lo=0.0, hi=1.0, lo_open=True,
+                                        doc="residual the held history may leave / peak")
+    extrapolate: bool = setting(True, doc="explicit softening: the held maxima "
+                                          "extrapolated from the last step's growth")
+    relaxation_steps: int = setting(0, lo=0, hi=10**5,
+                                    doc="> 0: where the control gives up, relax")
+    relaxation_viscosity: float = setting(0.1, lo=0.0, hi=100.0, lo_open=True,
+                                          doc="x C (facet stiffness) per strain increment")
+
+    @property
+    def iteration(self) -> NewtonSettings:
+        """The iterations' settings (newton.newton_step)."""
+        return NewtonSettings(self.method, self.max_iterations, self.tol_force,
+                              self.tol_energy, self.tol_force_loose, self.line_search,
+                              self.softening)
 
 
 @dataclass
@@ -53,24 +132,26 @@ class _Accepted:
     unhelpful: bool
 
 
-class NewtonScheme:
+class NewtonScheme(PeakMixin):
     """Newton steps with a path-following control behind the step interface."""
 
     LOOP = NEWTON_LOOP
 
-    def __init__(self, system: System, settings, height: float, width: float,
-                 gauge: np.ndarray | None, lateral: np.ndarray | None):
-        if settings.control not in CONTROLS:
-            raise ValueError(f"control = {settings.control!r}: must be one of {CONTROLS}")
-        if settings.control == "indirect" and gauge is None:
+    def __init__(self, problem: PathProblem, path: PathSettings,
+                 settings: Settings | None = None):
+        settings = settings or Settings()
+        gauge = problem.gauge
+        if path.control not in CONTROLS:
+            raise ValueError(f"control = {path.control!r}: must be one of {CONTROLS}")
+        if path.control == "indirect" and gauge is None:
             raise ValueError("indirect control needs a gauge")
-        from .driver import _first_event
-
-        self.system, self.settings = system, settings
-        self.max_steps = settings.max_steps
+        system, height, width = problem.system, problem.height, problem.width
+        self.system, self.settings, self.path = system, settings, path
+        self.iteration = settings.iteration
+        self.max_steps = path.max_steps
         model, asm = system.model, system.assembler
         p, f_hat, free = model.params, model.load_direction, asm.free
-        self.report = lateral if lateral is not None else gauge
+        self.report = problem.reported
         self.q, self.lam = np.zeros(model.n_dofs), 0.0
         self.f_old, res0 = respond(system, self.q)      # elastic tangent for the predictor
         self.predictor_D = res0.tangent
@@ -88,33 +169,33 @@ class NewtonScheme:
         if gauge is not None and float(gauge[free] @ dq_unit) < 0:
             gauge = -gauge      # the gauge is followed in the direction it first grows
         self.gauge = gauge
-        self.tau0 = tau0 = settings.initial_strain_step * height
+        self.tau0 = tau0 = path.initial_strain_step * height
         self.first = {"displacement": tau0,
                       "indirect": abs(float(gauge[free] @ dq_unit)) * tau0
                       if gauge is not None else 0.0,
                       "arc_length": float(np.linalg.norm(dq_unit)) * tau0, "dissipation": 0.0,
                       "dissipation_secant": 0.0}
         self.tau = dict(self.first)
-        event = _first_event(system, dq_unit, free, model.n_dofs)
-        self.tau["displacement"] = (min(event, settings.max_axial_strain * height)
+        event = first_event(system, dq_unit, free, model.n_dofs)
+        self.tau["displacement"] = (min(event, path.max_axial_strain * height)
                                     if np.isfinite(event) else tau0)
         self.control = "displacement"
         self.psi = 0.0
         self.prev_increment = None
-        self.peak, self.passed_peak = 0.0, False
+        self.track = Peak()
         self.iterations = self.factorizations = 0
         self.cuts = self.accuracy_cuts = self.step = 0
         self.tau_accuracy = self.last_explicit_error = 0.0
         self.max_secant = 0.0
         self.loose_steps = 0
         self.unloading_steps = 0
-        self.explicit = settings.newton.softening == "explicit"
+        self.explicit = settings.softening == "explicit"
         # the dissipation controls prescribe the history's growth themselves: not extrapolated
         self.extrapolate = (settings.extrapolate
-                            and not settings.control.startswith("dissipation"))
-        self.strict = replace(settings.newton, tol_force_loose=settings.newton.tol_force)
-        self.fallback = replace(settings.newton, newton="secant",
-                                max_iterations=4 * settings.newton.max_iterations)
+                            and not path.control.startswith("dissipation"))
+        self.strict = replace(self.iteration, tol_force_loose=self.iteration.tol_force)
+        self.fallback = replace(self.iteration, newton="secant",
+                                max_iterations=4 * self.iteration.max_iterations)
         self.viscosity, self.relaxed_steps = 0.0, 0     # viscosity > 0: relaxing
         self.growth = None      # the last step's growth of the maxima, its length and control
         self.loose_run = 0      # converged steps in a row accepted on the loose tolerance
@@ -162,9 +243,9 @@ class NewtonScheme:
                                             self.viscosity)
         else:
             result = newton_step(system, q, lam, f_hat, constraint,
-                                 self.strict if self.viscosity > 0 else settings.newton,
+                                 self.strict if self.viscosity > 0 else self.iteration,
                                  scale, self.viscosity)
-        if (not result.converged and settings.newton.newton == "full" and settings.fallback
+        if (not result.converged and settings.method == "full" and settings.fallback
                 and self.viscosity == 0):
             # the same step again with secant iterations: slower, but they do not cycle
             self.iterations += result.iterations
@@ -172,7 +253,7 @@ class NewtonScheme:
             result = newton_step(system, q, lam, f_hat, constraint, self.fallback,
                                  force_scale=scale)
         self.iterations += result.iterations
-        self.factorizations += 0 if settings.newton.newton == "modified" else result.iterations
+        self.factorizations += 0 if settings.method == "modified" else result.iterations
         explicit_error = 0.0
         if result.converged and (self.explicit or self.viscosity > 0):
             # the step was solved with the tensile history held (or with damping): commit
@@ -231,9 +312,7 @@ class NewtonScheme:
         return None
 
     # ---- book a converged step
-    def commit(self, acc: _Accepted):
-        from .driver import StepRecord
-
+    def commit(self, acc: _Accepted) -> StepRecord:
         system, settings, tau = self.system, self.settings, self.tau
         model, asm = system.model, system.assembler
         f_hat, free = model.load_direction, asm.free
@@ -265,18 +344,19 @@ class NewtonScheme:
         elif result.tangent is not None:      # the matrix holds this tangent now
             self.predictor_D = result.tangent
         q, energy, report = self.q, self.energy, self.report
-        rec = StepRecord(self.step, self.lam, float(f_hat @ q),
-                         float(report @ q) if report is not None else 0.0,
-                         energy.external, energy.internal,
-                         asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
-                         asm.sum_over_ranks(energy.tension.sum()),
-                         asm.sum_over_ranks(energy.compression.sum()),
-                         result.iterations, ctrl, tau.get(ctrl, 0.0), jump, energy.viscous)
         # the full law's out-of-balance at the accepted state (damping forces excluded:
         # relaxation steps are marked as jumps)
-        rec.out_of_balance = float(np.max(np.abs(result.f_int[free] - self.lam
-                                                 * f_hat[free]))) / max(self.force_floor,
-                                                                        peak, self.lam)
+        out_of_balance = float(np.max(np.abs(result.f_int[free] - self.lam * f_hat[free]))
+                               ) / max(self.force_floor, peak, self.lam)
+        rec = StepRecord(
+            step=self.step, force=self.lam, displacement=float(f_hat @ q),
+            gauge=float(report @ q) if report is not None else 0.0,
+            external_work=energy.external, internal_work=energy.internal,
+            elastic_energy=asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
+            dissipated_tension=asm.sum_over_ranks(energy.tension.sum()),
+            dissipated_compression=asm.sum_over_ranks(energy.compression.sum()),
+            iterations=result.iterations, control=ctrl, step_length=tau.get(ctrl, 0.0),
+            jump=jump, viscous=energy.viscous, out_of_balance=out_of_balance)
         self._accepted = acc
         return rec
 
@@ -291,21 +371,19 @@ class NewtonScheme:
         # wrong branch: the path turned back along elastic unloading (load and displacement
         # fall, nothing dissipates) instead of following the softening branch
         prev_rec = self.records[-2] if len(self.records) > 1 else None
-        unloading = (prev_rec is not None and self.passed_peak
+        unloading = (prev_rec is not None and self.track.passed_before
                      and rec.displacement < prev_rec.displacement
                      and rec.force < prev_rec.force
                      and rec.dissipated - prev_rec.dissipated
                      <= 1e-7 * abs(rec.external_work))
         self.unloading_steps = self.unloading_steps + 1 if unloading else 0
-        if self.unloading_steps >= 3:
+        if self.unloading_steps >= WRONG_BRANCH_STEPS:
             self.failures.append((self.step, f"{ctrl}: wrong branch (elastic unloading)"))
             return f"step {self.step}: {ctrl} turned back onto elastic unloading (wrong branch)"
-        self.peak = max(self.peak, lam)
-        self.passed_peak = self.passed_peak or lam < 0.98 * self.peak
         if self.viscosity > 0:
             self.relaxed_steps += 1
             out_of_balance = np.max(np.abs(result.f_int[free] - lam * f_hat[free]))
-            if out_of_balance <= settings.newton.tol_force_loose * max(self.force_floor,
+            if out_of_balance <= settings.tol_force_loose * max(self.force_floor,
                                                                        self.peak):
                 self.viscosity = 0.0          # in equilibrium again: the control resumes
             elif self.relaxed_steps >= settings.relaxation_steps:
@@ -314,7 +392,7 @@ class NewtonScheme:
             else:    # a step that converged: less damping, faster (a slow creep towards a
                 # distant equilibrium would otherwise take thousands of steps)
                 self.viscosity = max(1e-3 * settings.relaxation_viscosity, self.viscosity / 2)
-        elif self.loose_run >= 5 and settings.relaxation_steps > 0:
+        elif self.loose_run >= LOOSE_RUN and settings.relaxation_steps > 0:
             # steps that only reach the loose tolerance, one after another: the control
             # creeps (measured: 1870 steps at 0.56 x peak, ending at 3e-7 mm, on a paper
             # specimen); let it jump instead
@@ -329,9 +407,9 @@ class NewtonScheme:
             pass
         elif self.step == 1:
             tau["displacement"] = self.tau0
-            if settings.control != "displacement":
-                self.control = settings.control
-            if settings.control == "arc_length" and settings.arc_length == "spherical":
+            if self.path.control != "displacement":
+                self.control = self.path.control
+            if self.path.control == "arc_length" and settings.arc_length == "spherical":
                 self.psi = float(np.linalg.norm(self.dq_unit)) / max(
                     abs(lam) / max(rec.displacement, 1e-300), 1e-300)
         elif (result.iterations <= settings.easy_iterations * (
@@ -353,9 +431,7 @@ class NewtonScheme:
         self.prev_increment = self.dq[free]
         return None
 
-    def result(self, stop: str, complete: bool, wall: float):
-        from .driver import PathResult
-
+    def result(self, stop: str, complete: bool, wall: float) -> PathResult:
         return PathResult(self.records, stop, self.failures, self.iterations,
                           self.factorizations, wall, self.q, self.loose_steps, complete)
 
@@ -394,3 +470,6 @@ def _held_history(state, growth, ratio: float):
         return state
     return replace(state, eps_N_max=state.eps_N_max + ratio * growth[0],
                    eps_T_max=state.eps_T_max + ratio * growth[1])
+
+
+Scheme = NewtonScheme

@@ -1,6 +1,6 @@
 """The step loop the schemes share (docs/solvers.md, "Step schemes").
 
-A scheme is one module behind one small interface:
+A scheme is one module behind the ``StepScheme`` protocol:
 
 - ``attempt()``: predict and solve the next step, and accept or reject it; returns the
   accepted step (the scheme's own object), or None after a rejection (the loop asks again),
@@ -11,30 +11,68 @@ A scheme is one module behind one small interface:
 - ``result(stop, complete, wall)``: the PathResult;
 - its state between two steps: the attributes named in ``LOOP`` (what a checkpoint keeps and
   a resumed run restores; ``state`` is the system's facet state), and ``step``, ``records``,
-  ``peak``, ``passed_peak``, ``q``, ``max_steps``.
+  ``track`` (the loop's ``Peak``), ``q``, ``max_steps``.
 
 The loop owns what every scheme shares: the wall-time safety stop (before every attempt),
-the step cap, the records and ``on_step``, the targets (``target_reached``) and the
-checkpoints.
+the step cap, the records and ``on_step``, the peak (updated between ``commit`` and
+``next_length``), the targets (``target_reached``) and the checkpoints.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from typing import Any, ClassVar, Protocol
+
+import numpy as np
+
+from .path import PathResult, PathSettings, Peak, StepRecord, out_of_time, target_reached
 
 
 class SchemeStop(Exception):
     """The path cannot go on; the message is the run's stop reason (incomplete)."""
 
 
-def loop_state(scheme) -> dict:
+class StepScheme(Protocol):
+    """What the loop needs of a step scheme (see the module docstring)."""
+
+    LOOP: ClassVar[tuple[str, ...]]
+    step: int
+    records: list[StepRecord]
+    track: Peak
+    q: np.ndarray
+    max_steps: int
+
+    def attempt(self) -> Any: ...
+
+    def commit(self, accepted: Any) -> StepRecord: ...
+
+    def next_length(self, record: StepRecord) -> str | None: ...
+
+    def result(self, stop: str, complete: bool, wall: float) -> PathResult: ...
+
+
+class PeakMixin:
+    """``peak`` and ``passed_peak`` of a scheme, read from the loop's ``track``."""
+
+    track: Peak
+
+    @property
+    def peak(self) -> float:
+        return self.track.peak
+
+    @property
+    def passed_peak(self) -> bool:
+        return self.track.passed
+
+
+def loop_state(scheme: StepScheme) -> dict:
     """The scheme's state between two steps, by the names of its LOOP (a checkpoint)."""
     return {k: scheme.system.state if k == "state" else getattr(scheme, k)
             for k in scheme.LOOP}
 
 
-def restore(scheme, resume: dict) -> None:
+def restore(scheme: StepScheme, resume: dict) -> None:
     """Set the scheme's state from a checkpoint's ``loop_state`` dict (a name it lacks, from
     a checkpoint of an older version, keeps the scheme's initial value)."""
     for k in scheme.LOOP:
@@ -46,13 +84,12 @@ def restore(scheme, resume: dict) -> None:
             setattr(scheme, k, resume[k])
 
 
-def run_steps(scheme, settings, height: float, width: float,
-              on_step: Callable | None = None, on_checkpoint: Callable | None = None):
-    """Step ``scheme`` along the load path until a target of ``settings`` (a
-    driver.PathSettings), its step cap, its wall-time limit or a failure; returns the
-    scheme's PathResult (``complete`` false unless a target ended the run)."""
-    from .driver import out_of_time, target_reached
-
+def run_steps(scheme: StepScheme, settings: PathSettings, height: float, width: float,
+              on_step: Callable | None = None, on_checkpoint: Callable | None = None
+              ) -> PathResult:
+    """Step ``scheme`` along the load path until a target of ``settings``, its step cap, its
+    wall-time limit or a failure; returns the scheme's PathResult (``complete`` false unless
+    a target ended the run)."""
     t_start = time.perf_counter()
     stop = f"maximum number of steps ({scheme.max_steps}) reached"
     complete = True
@@ -73,10 +110,12 @@ def run_steps(scheme, settings, height: float, width: float,
         scheme.records.append(rec)
         if on_step is not None:
             on_step(rec, scheme.q, scheme.system.state)
+        scheme.track.update(rec.force)
         if why := scheme.next_length(rec):
             stop, complete = why, False
             break
-        if reached := target_reached(settings, rec.force, scheme.peak, scheme.passed_peak,
+        track = scheme.track
+        if reached := target_reached(settings, rec.force, track.peak, track.passed,
                                      rec.displacement, height, rec.gauge / width):
             stop = reached
             break

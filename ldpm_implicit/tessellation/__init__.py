@@ -3,15 +3,25 @@
 from __future__ import annotations
 
 import time
+from typing import Protocol
 
-from ..config import Case
 from ..geometry.placement import Mesostructure
 from .classic import classic_tessellation
 from .grid import grid_tessellation
+from .inputs import Tessellation
 from .lattice import BOTTOM, TOP, Lattice
 
 
-def tessellate(case: Case, meso: Mesostructure, method: str | None = None) -> Lattice:
+class TessellationInputs(Protocol):
+    """What the tessellation reads of a case (config.Case is one)."""
+
+    tessellation: Tessellation
+
+    def spacing(self) -> float: ...
+
+
+def tessellate(case: TessellationInputs, meso: Mesostructure, method: str | None = None
+               ) -> Lattice:
     """The case's tessellation (or ``method``), with its wall time in ``info["time_s"]``."""
     t0 = time.perf_counter()
     method = method or case.tessellation.method
