@@ -25,14 +25,14 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from bench_schemes import run, specimen  # noqa: E402
 
-from ldpm_implicit.solvers.implex import ImplexSettings  # noqa: E402
+from ldpm_implicit.solvers import explicit_dynamics, implex  # noqa: E402
 
 
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 6
     case, lattice, base = specimen()
-    ref = run(lattice, case, replace(base, scheme="explicit_dynamics"))
-    target = ImplexSettings().target
+    ref = run(lattice, case, base, explicit_dynamics.Settings())
+    target = implex.Settings().target
     print(f"explicit dynamics: to its peak {ref['to_peak']:.2f} s, peak "
           f"{ref['peak_stress']:.2f} MPa")
     print("| k (target x (1 + k 1e-12)) | peak (MPa) | to the peak / explicit | wall to 20 % (s) "
@@ -41,9 +41,8 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     ratios = []
     for k in range(n):
-        s = replace(base, scheme="implex", stop_post_peak=0.2,
-                    implex=ImplexSettings(target=target * (1 + k * 1e-12)))
-        r = run(lattice, case, s)
+        r = run(lattice, case, replace(base, stop_post_peak=0.2),
+                implex.Settings(target=target * (1 + k * 1e-12)))
         ratio = r["wall"] / ref["to_peak"]
         ratios.append(ratio)
         print(f"| {k} | {r['peak_stress']:.3f} | {r['to_peak'] / ref['to_peak']:.2f} | "

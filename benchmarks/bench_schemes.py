@@ -30,42 +30,35 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from acceptance_post_peak import row_past_peak  # noqa: E402
 
-from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
 from ldpm_implicit.config import read_case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
-from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
-from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
-from ldpm_implicit.solvers.driver import PathSettings, follow_path  # noqa: E402
-from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
-from ldpm_implicit.solvers.implex import ImplexSettings  # noqa: E402
-from ldpm_implicit.solvers.newton import NewtonSettings  # noqa: E402
-from ldpm_implicit.solvers.static import make_system  # noqa: E402
+from ldpm_implicit.pipeline import path_problem  # noqa: E402
+from ldpm_implicit.solvers import explicit_dynamics, implex, newton_path  # noqa: E402
+from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
+from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
 from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 
-def run(lattice, case, settings: PathSettings) -> dict:
-    """One run from scratch (its own system) with the timing of the path alone."""
-    model = force_controlled(build_model(lattice, case.material.params,
-                                         Loading("compression", "frictionless")))
-    system = make_system(model)
-    gauge = lateral_gauge(lattice, case.aggregates.d_max)
+def run(lattice, case, settings: PathSettings, own) -> dict:
+    """One run from scratch (its own system) with the timing of the path alone; ``own``:
+    the scheme's Settings."""
+    problem = path_problem(case, lattice)
     stamps = []           # the wall time at each step's record, from the path's start
 
     def stamp(*_):
         stamps.append(time.perf_counter() - t0)
 
     t0 = time.perf_counter()
-    res = follow_path(system, settings, lattice.height, lattice.width, gauge=gauge,
-                      lateral=gauge, masses=lumped_masses(lattice, settings.dynamics.density),
-                      on_step=stamp)
+    res = follow_path(problem, settings, own, on_step=stamp)
     wall = time.perf_counter() - t0
-    system.destroy()
+    problem.destroy()
     s = curve_summary(curve_rows(res.records, lattice.height, lattice.width),
                       settings.stop_post_peak)
     stress = np.array([r.force for r in res.records])
-    return {**s, "wall": wall, "steps": res.iterations if settings.scheme ==
-            "explicit_dynamics" else len(res.records), "factorizations": res.factorizations,
+    explicit = isinstance(own, explicit_dynamics.Settings)
+    return {**s, "wall": wall, "steps": res.iterations if explicit else len(res.records),
+            "factorizations": res.factorizations,
             "complete": res.complete, "stop": res.stop_reason,
             "to_peak": stamps[int(np.argmax(stress))],
             "past_peak": stamps[row_past_peak(stress)]}
@@ -82,16 +75,15 @@ def specimen():
 def main() -> None:
     newton_cap = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
     case, lattice, base = specimen()
-    runs = {"explicit dynamics": replace(base, scheme="explicit_dynamics")}
+    runs = {"explicit dynamics": (base, explicit_dynamics.Settings())}
     for target in (0.004, 0.002, 0.001):
-        runs[f"IMPL-EX, target {target:.1%}"] = replace(
-            base, scheme="implex", implex=ImplexSettings(target=target))
-    runs["IMPL-EX (defaults) to 20 % post-peak"] = replace(
-        base, scheme="implex", stop_post_peak=0.2)
-    runs["Newton, explicit softening"] = replace(
-        base, newton=NewtonSettings(softening="explicit"), relaxation_steps=300,
-        max_wall_time=newton_cap)
-    out = {name: run(lattice, case, s) for name, s in runs.items()}
+        runs[f"IMPL-EX, target {target:.1%}"] = (base, implex.Settings(target=target))
+    runs["IMPL-EX (defaults) to 20 % post-peak"] = (replace(base, stop_post_peak=0.2),
+                                                    implex.Settings())
+    runs["Newton, explicit softening"] = (
+        replace(base, max_wall_time=newton_cap),
+        newton_path.Settings(softening="explicit", relaxation_steps=300))
+    out = {name: run(lattice, case, *s) for name, s in runs.items()}
     ref = out["explicit dynamics"]
     print(f"{lattice.n_cells} cells; to 0.9 x peak after it; reference: explicit dynamics")
     print("| scheme | peak (MPa) | peak error | to the peak (s) | / explicit | past it (s) | "

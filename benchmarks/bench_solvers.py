@@ -9,7 +9,6 @@ Run: .venv/bin/python benchmarks/bench_solvers.py
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -19,12 +18,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
 from ldpm_implicit.config import read_case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
 from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
-from ldpm_implicit.solvers.driver import PathSettings, follow_path  # noqa: E402
+from ldpm_implicit.scenes.uniaxial import lateral_gauge  # noqa: E402
+from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
+from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
+from ldpm_implicit.solvers.problem import make_problem  # noqa: E402
 from ldpm_implicit.solvers.static import make_system, respond, solve_free  # noqa: E402
 from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
@@ -57,15 +58,13 @@ def main() -> None:
         gauge = lateral_gauge(lattice, case.aggregates.d_max)
         cost = iteration_cost(system, 1e-3 * model.load_direction)
         system.destroy()
-        system = make_system(model)
-        res = follow_path(system, dataclasses.replace(PathSettings(), control=control,
-                                                      max_steps=600),
-                          lattice.height, lattice.width, gauge=gauge, lateral=gauge)
+        problem = make_problem(model, lattice, gauge, gauge)
+        res = follow_path(problem, PathSettings(control=control, max_steps=600))
         ratio = res.wall_time_s / max(res.iterations * cost, 1e-12)
         stop = "20 % post-peak" if "post-peak" in res.stop_reason else res.stop_reason[:60]
         print(f"| {control} | {stop} | {len(res.records)} | {res.iterations} | "
               f"{res.factorizations} | {res.wall_time_s:.1f} | {ratio:.2f} |")
-        system.destroy()
+        problem.destroy()
 
 
 if __name__ == "__main__":

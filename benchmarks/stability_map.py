@@ -20,16 +20,18 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from ldpm_implicit.cases_lib import Chain, band_gauge, lateral_gauge, notch, remove_facets  # noqa
+from ldpm_implicit.cases_lib import Chain, band_gauge, notch, remove_facets  # noqa
 from ldpm_implicit.config import parse_case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.mechanics.loading import Loading  # noqa: E402
 from ldpm_implicit.mechanics.model import build_model, force_controlled  # noqa: E402
 from ldpm_implicit.mechanics.params import FacetParams  # noqa: E402
-from ldpm_implicit.solvers.driver import CONTROLS, PathSettings, follow_path  # noqa: E402
-from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
-from ldpm_implicit.solvers.newton import NewtonSettings  # noqa: E402
-from ldpm_implicit.solvers.static import make_system  # noqa: E402
+from ldpm_implicit.scenes.uniaxial import lateral_gauge  # noqa: E402
+from ldpm_implicit.solvers import newton_path  # noqa: E402
+from ldpm_implicit.solvers.controls import CONTROLS  # noqa: E402
+from ldpm_implicit.solvers.driver import SCHEMES, follow_path  # noqa: E402
+from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
+from ldpm_implicit.solvers.problem import make_problem  # noqa: E402
 from ldpm_implicit.tessellation import grid_tessellation  # noqa: E402
 
 P = FacetParams()
@@ -77,7 +79,7 @@ SCENES = {"chain_n3": chain_scene(3), "chain_n20": chain_scene(20),
 
 def run(scene, method, max_steps=400, time_limit=120.0):
     model, gauge, report, height, width, lattice = SCENES[scene]()
-    system = make_system(model)
+    problem = make_problem(model, lattice, gauge, report, height=height, width=width)
     control = "arc_length" if method.startswith("arc_length") else method
     control = control.removesuffix("_explicit").removesuffix("_implex")
     softening = "explicit" if method.endswith("_explicit") else "implicit"
@@ -88,12 +90,12 @@ def run(scene, method, max_steps=400, time_limit=120.0):
     if scheme == "explicit_dynamics":
         control = "displacement"
         max_steps = 10**6       # curve rows: its targets (or the time limit) end it
-    settings = PathSettings(control=control, max_steps=max_steps, scheme=scheme,
-                            newton=NewtonSettings(softening=softening),
-                            arc_length="spherical" if method.endswith("spherical")
-                            else "cylindrical",
+    settings = PathSettings(control=control, max_steps=max_steps,
                             initial_strain_step=2e-6 if scene.startswith("chain") else 2e-5,
                             stop_post_peak=0.1 if scene.startswith("chain") else 0.2)
+    own = (newton_path.Settings(softening=softening, arc_length="spherical"
+                                if method.endswith("spherical") else "cylindrical")
+           if scheme == "newton" else SCHEMES[scheme].settings())
     t0 = time.perf_counter()
     deadline = t0 + time_limit
 
@@ -102,12 +104,11 @@ def run(scene, method, max_steps=400, time_limit=120.0):
             raise TimeoutError
 
     try:
-        res = follow_path(system, settings, height, width, gauge=gauge, lateral=report,
-                          on_step=on_step, masses=lumped_masses(lattice, 2.4e-9))
+        res = follow_path(problem, settings, own, on_step=on_step)
         reason = res.stop_reason
     except TimeoutError:
         res, reason = None, f"time limit {time_limit:.0f} s"
-    system.destroy()
+    problem.destroy()
     return res, reason, time.perf_counter() - t0
 
 

@@ -30,16 +30,11 @@ import numpy as np  # noqa: E402
 
 import ldpm_implicit.solvers.implex as implex  # noqa: E402
 from ldpm_implicit import pipeline  # noqa: E402
-from ldpm_implicit.cases_lib import lateral_gauge  # noqa: E402
 from ldpm_implicit.config import read_case  # noqa: E402
 from ldpm_implicit.mechanics.model import (  # noqa: E402
-    build_model,
-    force_controlled,
     force_weights,
 )
-from ldpm_implicit.solvers.explicit_dynamics import lumped_masses  # noqa: E402
 from ldpm_implicit.solvers.implex_law import linear_law  # noqa: E402
-from ldpm_implicit.solvers.static import make_system  # noqa: E402
 from ldpm_implicit.solvers.stepping import run_steps  # noqa: E402
 from ldpm_implicit.tomltable import tomllib  # noqa: E402
 
@@ -51,14 +46,9 @@ def scheme_for(family: str, seed: int):
     case = read_case(ROOT / "cases" / f"paper_{family}.toml",
                      {**data["overrides"], "seed": seed})
     lattice = pipeline.tessellate(case, pipeline.mesostructure(case, None)[0])
-    settings = pipeline.path_settings(case)
-    model = force_controlled(build_model(lattice, case.material.params,
-                                         case.require_loading().loading(),
-                                         volumetric=case.material.volumetric))
-    system = make_system(model, case.solver.petsc_options)
-    gauge = lateral_gauge(lattice, case.aggregates.d_max)
-    scheme = implex.ImplexScheme(system, settings, lattice.height, lattice.width, gauge,
-                                 gauge, lumped_masses(lattice, settings.dynamics.density))
+    settings = case.solver.path
+    scheme = implex.ImplexScheme(pipeline.path_problem(case, lattice), settings,
+                                 case.solver.scheme_settings())
     return scheme, settings, lattice
 
 
@@ -67,7 +57,7 @@ def moments(scheme, out, w) -> tuple[bool, float]:
     the moments over the cells' radii of gyration (implex_balance = "forces": ``w``, the free
     DOFs' factors) as a fraction of its own (the default measure's)."""
     free = scheme.system.assembler.free
-    r = np.abs(out[2][free] - out[1] * scheme.fh)
+    r = np.abs(out.f_int[free] - out.lam * scheme.fh)
     return bool(free[np.argmax(r)] % 3 == 2), float(np.max(r * w) / np.max(r))
 
 
@@ -76,9 +66,9 @@ def classify(scheme, lattice, eps_star, out, chord, min_stiffness) -> tuple[str,
     its opening strain) where it opened and lost its shear."""
     system = scheme.system
     s0, S = linear_law(system, eps_star, min_stiffness, chord)
-    e_new = np.array(system.assembler.strains(out[0]))
+    e_new = np.array(system.assembler.strains(out.q))
     predicted = s0 + np.einsum("pij,jp->pi", S, e_new - np.array(scheme.eps_n))
-    old, new = system.state, out[3].state
+    old, new = system.state, out.res.state
     full = np.stack([new.sigma_N, new.sigma_T], axis=-1)
     miss = np.abs(predicted - full) * lattice.point_length[system.points][:, None]
     p = int(np.argmax(miss.max(axis=1)))
@@ -106,11 +96,11 @@ def main(family: str = "ellipses_2", seed: int = 12) -> None:
                     chord, weight)
         if scheme.passed_peak:
             solves[0] += 1
-            if np.isfinite(out[4]) and out[4] > tol:
+            if np.isfinite(out.err) and out.err > tol:
                 name, detail = classify(scheme, lattice, eps_star, out, chord, min_stiffness)
                 classes[name] += 1
                 rotation, share = moments(scheme, out, to_forces)
-                largest.append((rotation, share * out[4]))
+                largest.append((rotation, share * out.err))
                 if detail:
                     opening.append(detail)
         return out
