@@ -24,8 +24,9 @@ import numpy as np
 from .api import read_table, run
 from .config import Case
 from .errors import CaseError
-from .io.files import output_dir, read_json, replacing, write_json, write_text, write_with
+from .io.files import output_dir, read_json, write_json, write_text
 from .io.progress import Progress
+from .io.study_outputs import RESUMABLE, is_done, read_curve_safe, write_study_outputs
 from .tomltable import Table, load_toml
 
 
@@ -124,9 +125,6 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
             write_text(case, text)
             jobs.append((fam, seed, d))
     return jobs
-
-
-RESUMABLE = ("running", "interrupted", "stopped")
 
 
 _STOP = None        # in a worker: the study's stop event
@@ -263,146 +261,7 @@ def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict
 
 
 def _done(d: Path) -> bool:
-    return _is_done(read_json(d / "summary.json"), read_curve_safe(d / "curve.csv"))
-
-
-def _is_done(s: dict | None, curve: dict | None) -> bool:
-    """A specimen is done when its summary says it finished (with a readable curve) or
-    failed with a reason."""
-    if s is None or "stop_reason" not in s or s.get("status") in RESUMABLE:
-        return False
-    return s.get("status") == "failed" or curve is not None
-
-
-def read_curve_safe(path: Path):
-    """curve.csv's columns, or None when it is missing or damaged."""
-    from .io.curves import read_curve
-
-    try:
-        c = read_curve(path)
-    except (OSError, ValueError, IndexError):
-        return None
-    return c if c and len(c.get("step", [])) else None
-
-
-def write_study_outputs(study: Study, out: Path, jobs) -> None:
-    from .io.particles import read_particles
-    from .io.plots import _pyplot, draw_mesostructure, save_cracks
-
-    rows, curves, specimens, done = [], {}, [], set()
-    for fam, seed, d in jobs:
-        s = read_json(d / "summary.json")
-        c = read_curve_safe(d / "curve.csv")
-        specimens.append((fam, seed, s or {}))
-        if not _is_done(s, c):
-            continue
-        done.add(d)
-        if s.get("status") == "failed" or c is None:
-            continue
-        curves.setdefault(fam, []).append(c)
-        rows.append((fam, seed, s))
-    _write_specimens(out / "specimens.csv", specimens)
-    failed = {fam: sum(1 for f, _, s in specimens if f == fam and s.get("status") == "failed")
-              for fam in study.families}
-    with replacing(out / "study.csv") as tmp, open(tmp, "w") as fh:
-        # peaks average only the specimens whose peak was passed (a run stopped while the
-        # load still rose has a last step, not a peak); complete: reached its target
-        fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
-                 "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean,peak_passed,"
-                 "complete,post_peak_energy_mean,post_peak_energy_std,"
-                 "softening_modulus_lateral_mean,softening_modulus_lateral_std,failed\n")
-        for fam in study.families:
-            ss = [s for f, _, s in rows if f == fam]
-            if not ss:
-                continue
-
-            passed = [x for x in ss if x.get("peak_passed", True)]
-
-            def col(k, ss=ss):
-                return np.array([np.nan if x.get(k) is None else x[k] for x in ss],
-                                dtype=float)
-
-            peaks = col("peak_stress", passed)
-            fh.write(f"{fam},{len(ss)},{np.mean(peaks) if passed else np.nan:.4g},"
-                     f"{np.std(peaks, ddof=1) if len(passed) > 1 else 0:.3g},"
-                     f"{np.mean(col('strain_at_peak', passed)) if passed else np.nan:.4g},"
-                     f"{np.mean(col('energy_to_20pct_post_peak')):.4g},"
-                     f"{int(sum(bool(x.get('reached_20pct_post_peak')) for x in ss))},"
-                     f"{np.mean(col('E_apparent')):.5g},{len(passed)},"
-                     f"{int(sum(bool(x.get('complete', True)) for x in ss))},"
-                     f"{_mean_std(col('post_peak_energy'))},"
-                     f"{_mean_std(col('softening_modulus_lateral'))},{failed[fam]}\n")
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4))
-    for fam, cs in curves.items():
-        top = min(c["axial_strain"].max() for c in cs)
-        grid = np.linspace(0, top, 200)
-        ys = np.array([np.interp(grid, *stiff_machine_curve(c["axial_strain"],
-                                                          c["axial_stress"])) for c in cs])
-        line, = ax.plot(1e3 * grid, ys.mean(0), label=f"{fam} ({len(cs)})")
-        ax.fill_between(1e3 * grid, ys.min(0), ys.max(0), color=line.get_color(), alpha=0.2)
-    ax.set_xlabel("axial strain (‰)")
-    ax.set_ylabel("axial stress (MPa)")
-    if curves:
-        ax.legend(fontsize=7)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    write_with(out / "mean_curves.png", lambda t: fig.savefig(t, dpi=150))
-    plt.close(fig)
-    firsts = [(fam, d) for fam in study.families for f, _, d in jobs
-              if f == fam and d in done and (d / "particles.csv").exists()]
-    seen, panels, mesos = set(), [], []
-    for fam, d in firsts:
-        if fam in seen:
-            continue
-        seen.add(fam)
-        case = load_toml(d / "case.toml")
-        meso = read_particles(d / "particles.csv", case["specimen"]["width"],
-                              case["specimen"]["height"])
-        mesos.append((fam, meso))
-        if (d / "cracks.npz").exists():
-            z = np.load(d / "cracks.npz")
-            panels.append((meso, z["segments"], z["end"], fam))
-    if mesos:
-        fig, axes = plt.subplots(1, len(mesos), figsize=(2.0 * len(mesos), 4.5), squeeze=False)
-        for ax, (fam, meso) in zip(axes[0], mesos):
-            draw_mesostructure(ax, meso, fam)
-        fig.tight_layout()
-        write_with(out / "mesostructures.png", lambda t: fig.savefig(t, dpi=180))
-        plt.close(fig)
-    if panels:
-        save_cracks(out / "failure_patterns.png", panels)
-
-
-def _write_specimens(path: Path, specimens) -> None:
-    """One row per specimen: its status and, for a failed or unfinished one, the reason."""
-    cols = ("peak_stress", "strain_at_peak", "reached_20pct_post_peak", "complete",
-            "max_out_of_balance", "energy_residual", "steps", "wall_time_s")
-    lines = ["family,seed,status," + ",".join(cols) + ",reason"]
-    for fam, seed, s in specimens:
-        vals = ["" if s.get(k) is None else str(s.get(k)) for k in cols]
-        reason = "" if s.get("status") == "finished" else str(s.get("stop_reason", "not run"))
-        lines.append(f"{fam},{seed},{s.get('status', 'not run')}," + ",".join(vals)
-                     + "," + json.dumps(reason))
-    write_text(path, "\n".join(lines) + "\n")
-
-
-def _mean_std(values: np.ndarray) -> str:
-    """'mean,std' of the finite values (std 0 for one, 'nan,nan' for none)."""
-    v = values[np.isfinite(values)]
-    if not v.size:
-        return "nan,nan"
-    return f"{np.mean(v):.4g},{np.std(v, ddof=1) if v.size > 1 else 0.0:.3g}"
-
-
-def stiff_machine_curve(strain: np.ndarray, stress: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """The curve a displacement-controlled test would record: against the largest strain so
-    far, a snap-back (the strain falling back) becomes a drop at that strain; strictly
-    increasing strains, the last stress at each, so that curves can be averaged."""
-    reach = np.maximum.accumulate(strain)
-    keep = np.append(reach[1:] > reach[:-1], True)      # the last point at each reach
-    return reach[keep], stress[keep]
+    return is_done(read_json(d / "summary.json"), read_curve_safe(d / "curve.csv"))
 
 
 @dataclass

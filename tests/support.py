@@ -4,8 +4,11 @@ PathSettings and the scheme's own Settings."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
+from ldpm_implicit import Case, Result, run
 from ldpm_implicit.config import parse_case
 from ldpm_implicit.geometry import generate_mesostructure
 from ldpm_implicit.pipeline import path_problem
@@ -27,6 +30,14 @@ fraction = 0.36
 kind = "compression"
 platens = "frictionless"
 """
+
+
+def run_text(text: str, folder: Path, **kw) -> Result:
+    """The case file ``text`` (written to folder/case.toml) run through the API into
+    folder/o, as ``ldpm run`` would; ``kw``: ``ldpm_implicit.run``'s options."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "case.toml").write_text(text)
+    return run(Case.load(folder / "case.toml"), folder / "o", **kw)
 
 
 def settings_of(scheme: str = "newton", **kw):

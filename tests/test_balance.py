@@ -4,8 +4,6 @@ residual the committed state leaves, recomputed here from its stresses."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -93,7 +91,7 @@ def test_the_radius_of_gyration_is_the_lumped_polar_moments():
 
 
 def test_the_summary_names_its_measure(tmp_path, capsys):
-    from support import SMALL_TOML
+    from support import SMALL_TOML, run_text
 
     text = SMALL_TOML + '[solver]\ncontrol = "indirect"\nscheme = "implex"\nmax_steps = 5\n'
     path = tmp_path / "case.toml"
@@ -102,10 +100,7 @@ def test_the_summary_names_its_measure(tmp_path, capsys):
             ('[solver.implex]\nsoftening_balance = "dofs"\n', "dofs"),
             ('[solver.implex]\nbalance = "forces"\nsoftening_balance = "forces"\n',
              "forces"))):
-        path.write_text(text + extra)
-        main(["run", str(path), "-o", str(tmp_path / str(i)), "-q"])   # stops at max_steps
-        capsys.readouterr()
-        s = json.loads((tmp_path / str(i) / "summary.json").read_text())
+        s = run_text(text + extra, tmp_path / str(i)).summary     # stops at max_steps
         assert s["out_of_balance_measure"] == measure
     for key in ("balance", "softening_balance"):
         path.write_text(text + f'[solver.implex]\n{key} = "moments"\n')

@@ -304,19 +304,15 @@ def test_mpi_two_ranks_match_one(tmp_path):
     assert np.allclose(par["f_ldpm"], serial["f_ldpm"], rtol=1e-12, atol=1e-12)
 
 
-def test_run_cli_elastic(tmp_path):
-    import json
-
+def test_an_elastic_run_reports_its_moduli_and_writes_its_displacements(tmp_path):
     import meshio
+    from support import run_text
 
-    from ldpm_implicit.cli import main
-
-    case = tmp_path / "el.toml"
-    case.write_text("seed = 1\n[specimen]\nwidth = 40.0\nheight = 60.0\n[aggregates]\n"
-                    "d_min = 4.0\nd_max = 8.0\nfraction = 0.3\n[material]\nlaw = 'elastic'\n"
-                    "[loading]\nkind = 'compression'\ndisplacement = 0.01\n")
-    assert main(["run", str(case), "-o", str(tmp_path / "o"), "-q"]) == 0
-    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    res = run_text("seed = 1\n[specimen]\nwidth = 40.0\nheight = 60.0\n[aggregates]\n"
+                   "d_min = 4.0\nd_max = 8.0\nfraction = 0.3\n[material]\nlaw = 'elastic'\n"
+                   "[loading]\nkind = 'compression'\ndisplacement = 0.01\n", tmp_path)
+    assert res.exit_code == 0
+    s = res.summary
     for key in ("E_apparent", "nu_apparent", "n_dofs", "solver"):
         assert key in s
     assert 15000 < s["E_apparent"] < 26000

@@ -213,3 +213,25 @@ def test_the_cycle_finder_finds_an_added_cycle(tmp_path):
     assert cycles(import_graph(pkg)) == [["ldpm_implicit.config",
                                           "ldpm_implicit.solvers.driver",
                                           "ldpm_implicit.config"]]
+
+
+def test_the_case_file_reference_lists_every_setting_as_the_settings_say():
+    """docs/case_file.md's solver rows are those scripts/case_file_tables.py prints from the
+    Settings dataclasses: a new setting, a changed default or range fails here until the
+    docs are regenerated."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("case_file_tables",
+                                                  root / "scripts" / "case_file_tables.py")
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    docs = (root / "docs" / "case_file.md").read_text().splitlines()
+    from ldpm_implicit.solvers.path import PathSettings
+
+    wanted = tables.rows(PathSettings) + [r for name in ("newton", "implex",
+                                                         "explicit_dynamics")
+                                          for r in tables.rows(SCHEMES[name].settings)]
+    assert len(wanted) > 40
+    missing = [r for r in wanted if r not in docs]
+    assert not missing, f"{len(missing)} rows differ, first: {missing[0]}"

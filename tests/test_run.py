@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from support import run_text
 
 from ldpm_implicit.cli import main
 from ldpm_implicit.io.curves import read_curve
@@ -24,12 +25,10 @@ platens = "bonded"
 
 
 def _run_case(tmp_path_factory, text: str):
-    """``ldpm run`` on a case file with ``text``; returns its output directory."""
-    out = tmp_path_factory.mktemp("run")
-    case = out / "case.toml"
-    case.write_text(text)
-    assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
-    return out / "o"
+    """A case file with ``text`` run through the API; returns its output directory."""
+    res = run_text(text, tmp_path_factory.mktemp("run"))
+    assert res.exit_code == 0
+    return res.directory
 
 
 @pytest.fixture(scope="module")

@@ -2,26 +2,22 @@
 specimen (30 x 60 mm, 26 cells): balance and energy columns, the cost of a step, and the two
 schemes' agreement up to the peak."""
 
-import json
 
 import numpy as np
 import pytest
-from support import SMALL_TOML, follow, specimen
+from support import SMALL_TOML, follow, run_text, specimen
 
+from ldpm_implicit import Case, run
 from ldpm_implicit.cli import main
-from ldpm_implicit.io.curves import read_curve
 from ldpm_implicit.solvers import implex as implex_scheme
 
 CASE = SMALL_TOML + "[solver]\n"
 
 
 def _run(tmp_path_factory, solver: str):
-    out = tmp_path_factory.mktemp("scheme")
-    case = out / "case.toml"
-    case.write_text(CASE + solver)
-    assert main(["run", str(case), "-o", str(out / "o"), "-q"]) == 0
-    return (json.loads((out / "o" / "summary.json").read_text()),
-            read_curve(out / "o" / "curve.csv"))
+    res = run_text(CASE + solver, tmp_path_factory.mktemp("scheme"))
+    assert res.exit_code == 0
+    return res.summary, res.curve
 
 
 @pytest.fixture(scope="module")
@@ -204,10 +200,9 @@ def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):
                                                                   "fraction = 0.4")
                     + 'control = "indirect"\nscheme = "implex"\n'
                     + '[solver.implex]\nsoftening_balance = "dofs"\nmark_openings = false\n')
-    assert main(["run", str(case), "-o", str(tmp_path / "o"), "-q"]) == 0
-    s = json.loads((tmp_path / "o" / "summary.json").read_text())
-    c = read_curve(tmp_path / "o" / "curve.csv")
-    assert s["complete"] and s["reached_20pct_post_peak"]
+    res = run(Case.load(case), tmp_path / "o")
+    s, c = res.summary, res.curve
+    assert res.exit_code == 0 and s["complete"] and s["reached_20pct_post_peak"]
     assert any("dynamic passage" in f for f in s["failures"])
     step = int(np.flatnonzero(np.diff(c["viscous_work"]) > 0)[0]) + 1
     assert c["jump"][step] == 1 and c["viscous_work"][-1] > 0
@@ -218,16 +213,13 @@ def test_steps_whose_out_of_balance_does_work_are_marked(tmp_path):
     """The energy rule of the step control: with a tolerance of 1e-5 of the external work,
     the steps whose residual work exceeds it must be marked as jumps (on this specimen the
     default 0.2 % marks none by work: measured max 0.02 %), and the marked work booked."""
-    case = tmp_path / "case.toml"
     text = CASE + 'control = "indirect"\nscheme = "implex"\nstop_post_peak = 0.5\n'
-    case.write_text(text)
-    assert main(["run", str(case), "-o", str(tmp_path / "a"), "-q"]) == 0
-    case.write_text(text + "[solver.implex]\nenergy_tolerance = 1e-5\n")
-    assert main(["run", str(case), "-o", str(tmp_path / "b"), "-q"]) == 0
-    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in "ab")
+    ra = run_text(text, tmp_path / "a")
+    rb = run_text(text + "[solver.implex]\nenergy_tolerance = 1e-5\n", tmp_path / "b")
+    assert ra.exit_code == rb.exit_code == 0
+    a, b = ra.summary, rb.summary
     assert b["jump_steps"] > a["jump_steps"] + 10
-    s = json.loads((tmp_path / "b" / "summary.json").read_text())
-    assert sum("of work in one step" in f for f in s["failures"]) > 0
+    assert sum("of work in one step" in f for f in b["failures"]) > 0
 
 
 def test_implex_judges_a_step_past_the_peak_by_its_own_error():

@@ -101,7 +101,7 @@ def test_paper_study_files_parse():
 def test_stiff_machine_curve_turns_snap_backs_into_drops():
     """Mean curves average the curve a displacement-controlled test would record: against
     the largest strain so far, strictly increasing, a snap-back as a drop."""
-    from ldpm_implicit.study import stiff_machine_curve
+    from ldpm_implicit.io.study_outputs import stiff_machine_curve
 
     strain = np.array([0.0, 1.0, 2.0, 3.0, 2.5, 2.8, 3.5, 3.2, 4.0])
     stress = np.array([0.0, 10.0, 20.0, 25.0, 15.0, 16.0, 18.0, 12.0, 13.0])

@@ -20,26 +20,16 @@ the full law committed after it; the step is halved while the residual that leav
 (a reported jump, the damping's work kept as ``viscous``; across a jump of the law, one
 linearly implicit step) until it is in equilibrium again. The run stops with a stated reason
 and keeps every converged step.
-
-An attempt solves one step by Newton-Raphson (newton.py) under the step's control and judges
-it: not converged, too many new cracks, or (explicit softening) the held history's residual
-over its tolerance while halving helps: the step is halved (``max_cuts`` in a row at most),
-or, where the control gives up, the platen is held and the structure relaxes (damped steps,
-a reported jump); a relaxation step that fails gets more damping, then one linearly
-implicit step across. A converged step is committed with its energies; the next step's
-length grows after an easy step.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
 from types import SimpleNamespace
-from typing import ClassVar
 
 import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_damage
-from ..settings import Checked, setting
 from .controls import (
     CONTROLS,
     ArcLength,
@@ -50,7 +40,24 @@ from .controls import (
     indirect_control,
 )
 from .energy import Energy, account, elastic_energy
-from .newton import NewtonSettings, linearly_implicit_step, newton_step
+from .newton import linearly_implicit_step, newton_step
+from .newton_settings import (
+    CRACK_CUTS,
+    CUT_HELPS,
+    DISSIPATION_CAP,
+    DISSIPATION_FIRST,
+    FALLBACK_ITERATIONS,
+    FORCE_FLOOR,
+    LOOSE_RUN,
+    NO_DISSIPATION,
+    RESIDUAL_CUTS,
+    SHORT_STEP_EASY,
+    VISCOSITY_GROWTH,
+    VISCOSITY_MAX,
+    VISCOSITY_MIN,
+    WRONG_BRANCH_STEPS,
+    Settings,
+)
 from .path import PathResult, PathSettings, Peak, StepRecord, first_event
 from .problem import PathProblem
 from .static import respond, solve_free
@@ -64,60 +71,6 @@ NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "reco
                "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
                "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
                "out_of_balance_step", "gauge", "state", "held")
-WRONG_BRANCH_STEPS = 3      # elastic unloading steps in a row past the peak: a wrong branch
-LOOSE_RUN = 5               # loose-tolerance steps in a row before a relaxation
-
-
-@dataclass(frozen=True)
-class Settings(Checked):
-    """The Newton scheme's ``[solver.newton]`` (steps in the control's unit, docs/solvers.md):
-    the iterations (``method``, tolerances), the step length (grow after an easy step, halve
-    after a failure), explicit softening and the relaxation where the control gives up."""
-
-    SECTION: ClassVar[str] = "solver.newton"
-
-    method: str = setting("full", choices=("full", "modified", "secant"),
-                          doc="full: the consistent tangent each iteration; modified: the "
-                              "step's first kept; secant: the secant facet stiffness")
-    arc_length: str = setting("cylindrical", choices=("cylindrical", "spherical"),
-                              doc="spherical: psi set from the first step")
-    max_iterations: int = setting(30, lo=1, hi=10**4)
-    tol_force: float = setting(1e-5, lo=0.0, hi=0.1, lo_open=True,
-                               doc="residual x the largest platen force so far")
-    tol_energy: float = setting(1e-12, lo=0.0, hi=0.1)
-    tol_force_loose: float = setting(1e-3, lo=0.0, hi=0.1,
-                                     doc="a stalled step's best iterate is accepted below it")
-    line_search: int = setting(4, lo=0, hi=100, doc="halvings of a correction at most")
-    grow: float = setting(1.5, lo=1.0, hi=10.0, doc="x the step after an easy one")
-    easy_iterations: int = setting(6, lo=1, hi=10**4)
-    max_growth: float = setting(30.0, lo=1.0, hi=1e6, doc="step <= this x the first")
-    max_cuts: int = setting(10, lo=0, hi=1000)
-    min_step: float = setting(1e-4, lo=0.0, hi=1.0, lo_open=True,
-                              doc="stop when the step is below this x the first")
-    jump_fraction: float = setting(0.25, lo=0.0, hi=1.0, lo_open=True,
-                                   doc="a drop of the load > this x the peak: a jump")
-    blind_ratio: float = setting(1e-3, lo=0.0, hi=1.0,
-                                 doc="dissipation control blind below this")
-    max_new_cracks: float = setting(0.005, lo=0.0, hi=1.0,
-                                    doc="fraction of points (>= 2) newly softening a step")
-    fallback: bool = setting(True, doc="retry a failed full-Newton step with secants")
-    softening: str = setting("implicit", choices=("implicit", "explicit"),
-                             doc="explicit: the tensile history held within each step")
-    explicit_tolerance: float = setting(0.005, lo=0.0, hi=1.0, lo_open=True,
-                                        doc="residual the held history may leave / peak")
-    extrapolate: bool = setting(True, doc="explicit softening: the held maxima "
-                                          "extrapolated from the last step's growth")
-    relaxation_steps: int = setting(0, lo=0, hi=10**5,
-                                    doc="> 0: where the control gives up, relax")
-    relaxation_viscosity: float = setting(0.1, lo=0.0, hi=100.0, lo_open=True,
-                                          doc="x C (facet stiffness) per strain increment")
-
-    @property
-    def iteration(self) -> NewtonSettings:
-        """The iterations' settings (newton.newton_step)."""
-        return NewtonSettings(self.method, self.max_iterations, self.tol_force,
-                              self.tol_energy, self.tol_force_loose, self.line_search,
-                              self.softening)
 
 
 @dataclass
@@ -155,7 +108,7 @@ class NewtonScheme(PeakMixin):
         self.q, self.lam = np.zeros(model.n_dofs), 0.0
         self.f_old, res0 = respond(system, self.q)      # elastic tangent for the predictor
         self.predictor_D = res0.tangent
-        self.force_floor = 1e-3 * p.sigma_t * width
+        self.force_floor = FORCE_FLOOR * p.sigma_t * width
         self.const = TensionConstants(model.const.sigma_t[system.points],
                                       model.const.H_t[system.points])
         self.damage_old = np.zeros(len(system.points))
@@ -195,7 +148,7 @@ class NewtonScheme(PeakMixin):
                             and not path.control.startswith("dissipation"))
         self.strict = replace(self.iteration, tol_force_loose=self.iteration.tol_force)
         self.fallback = replace(self.iteration, newton="secant",
-                                max_iterations=4 * self.iteration.max_iterations)
+                                max_iterations=FALLBACK_ITERATIONS * self.iteration.max_iterations)
         self.viscosity, self.relaxed_steps = 0.0, 0     # viscosity > 0: relaxing
         self.growth = None      # the last step's growth of the maxima, its length and control
         self.loose_run = 0      # converged steps in a row accepted on the loose tolerance
@@ -269,10 +222,11 @@ class NewtonScheme(PeakMixin):
         # accuracy cuts: for the new cracks at most 3; for the residual the held history
         # leaves, while halving the step reduces it (by 20 % at least), at most 8
         relaxing = self.viscosity > 0
-        too_many = new_cracks > self.crack_limit and self.accuracy_cuts < 3 and not relaxing
-        helps = self.accuracy_cuts == 0 or explicit_error < 0.8 * self.last_explicit_error
+        too_many = (new_cracks > self.crack_limit and self.accuracy_cuts < CRACK_CUTS
+                    and not relaxing)
+        helps = self.accuracy_cuts == 0 or explicit_error < CUT_HELPS * self.last_explicit_error
         too_coarse = (explicit_error > settings.explicit_tolerance and helps
-                      and self.accuracy_cuts < 8 and not relaxing)
+                      and self.accuracy_cuts < RESIDUAL_CUTS and not relaxing)
         unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
         self.last_explicit_error = explicit_error
         if result.converged and not too_many and not too_coarse:
@@ -288,8 +242,8 @@ class NewtonScheme(PeakMixin):
             self.accuracy_cuts += 1
         asm.tangent(self.predictor_D)          # the same predictor for the retry
         if relaxing:          # a relaxation step failed: more damping, then a step across
-            if self.viscosity < 64.0 * settings.relaxation_viscosity:
-                self.viscosity *= 4.0
+            if self.viscosity < VISCOSITY_MAX * settings.relaxation_viscosity:
+                self.viscosity *= VISCOSITY_GROWTH
             elif not crossing:
                 self.failures.append((self.step + 1, "relaxation: one linearly implicit "
                                                      "step accepted out of balance"))
@@ -375,7 +329,7 @@ class NewtonScheme(PeakMixin):
                      and rec.displacement < prev_rec.displacement
                      and rec.force < prev_rec.force
                      and rec.dissipated - prev_rec.dissipated
-                     <= 1e-7 * abs(rec.external_work))
+                     <= NO_DISSIPATION * abs(rec.external_work))
         self.unloading_steps = self.unloading_steps + 1 if unloading else 0
         if self.unloading_steps >= WRONG_BRANCH_STEPS:
             self.failures.append((self.step, f"{ctrl}: wrong branch (elastic unloading)"))
@@ -391,7 +345,8 @@ class NewtonScheme(PeakMixin):
                         f"{self.relaxed_steps} steps")
             else:    # a step that converged: less damping, faster (a slow creep towards a
                 # distant equilibrium would otherwise take thousands of steps)
-                self.viscosity = max(1e-3 * settings.relaxation_viscosity, self.viscosity / 2)
+                self.viscosity = max(VISCOSITY_MIN * settings.relaxation_viscosity,
+                                     self.viscosity / 2)
         elif self.loose_run >= LOOSE_RUN and settings.relaxation_steps > 0:
             # steps that only reach the loose tolerance, one after another: the control
             # creeps (measured: 1870 steps at 0.56 x peak, ending at 3e-7 mm, on a paper
@@ -413,21 +368,19 @@ class NewtonScheme(PeakMixin):
                 self.psi = float(np.linalg.norm(self.dq_unit)) / max(
                     abs(lam) / max(rec.displacement, 1e-300), 1e-300)
         elif (result.iterations <= settings.easy_iterations * (
-                2 if tau.get(ctrl, 0.0) < first[ctrl] else 1)
+                SHORT_STEP_EASY if tau.get(ctrl, 0.0) < first[ctrl] else 1)
               and acc.explicit_error <= settings.explicit_tolerance):
             # (a step whose explicit residual is over the tolerance, unhelped by halving,
             # does not grow: a tighter tolerance must not give longer steps). Below the
             # first step the iterations are set by the law's switches, not by the step
             # (9 a step at 1/36 of it, for 2700 steps, on a paper specimen's softening
             # plateau): a step cut there must be able to grow back
-            cap = (0.05 * self.max_secant if ctrl.startswith("dissipation")
+            cap = (DISSIPATION_CAP * self.max_secant if ctrl.startswith("dissipation")
                    else settings.max_growth * first[ctrl])
             tau[ctrl] = min(tau[ctrl] * settings.grow, cap)
         self.max_secant = max(self.max_secant, 0.5 * lam * rec.displacement)
         if self.control.startswith("dissipation") and first[self.control] == 0.0:
-            # 1/1000 of the secant energy at the first event; later capped at 5 % of the
-            # largest secant energy so far
-            first[self.control] = tau[self.control] = 1e-3 * self.max_secant
+            first[self.control] = tau[self.control] = DISSIPATION_FIRST * self.max_secant
         self.prev_increment = self.dq[free]
         return None
 
