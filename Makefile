@@ -24,8 +24,9 @@ study: $(STAMP)
 mesostructures: $(STAMP)
 	$(VENV)/bin/ldpm generate $(PAPER_CASES) -o $(OUT)/mesostructures
 
+# two processes (pytest-xdist): the suite's runs are single-threaded; `-n 0` for one
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest -q
+	$(VENV)/bin/python -m pytest -q -n 2
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check ldpm_implicit tests benchmarks cases

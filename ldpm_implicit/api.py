@@ -1,5 +1,5 @@
 """The public API of one run: what ``ldpm`` is built on (docs/api.md); a study's is in
-study.py (``study``, ``StudyResult``), which builds on this module.
+studies.py (``study``, ``StudyResult``), which builds on this module.
 
     from ldpm_implicit import Case, run
     case = Case.load("cases/paper_circles.toml", {"specimen.width": 40.0})

@@ -5,14 +5,15 @@ interrupted (resumable with ``--resume``)."""
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
+import signal
 import sys
+import threading
 from pathlib import Path
 
-import numpy as np
-
-from .errors import CaseError
-from .solvers.linear import OptionsError, SolverError
+# light on purpose: main() takes SIGTERM before numpy and PETSc are loaded (by the commands)
+from .errors import CaseError, OptionsError, SolverError
 
 
 def _summary_line(case_name: str, summary: dict, out: Path) -> str:
@@ -200,7 +201,7 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
     from .mechanics.params import FacetParams, read_params
 
     params = read_params(args.params) if args.params else FacetParams()
-    if not (args.length > 0 and np.isfinite(args.length)):
+    if not (args.length > 0 and math.isfinite(args.length)):
         raise CaseError(f"--length = {args.length}: must be a finite strut length > 0 (mm)")
     out = drive(params, args.length, read_path(args.path))
     from .io.files import output_dir
@@ -212,7 +213,7 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
 
 
 def cmd_study(args: argparse.Namespace) -> int:
-    from .study import study
+    from .studies import study
 
     res = study(args.study, args.output, progress=not args.quiet)
     print(f"study: {res.ran} specimens run, {res.skipped} already done, "
@@ -273,18 +274,36 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="lift the bounds on particles and grid points (pipeline.py)")
 
 
-def _terminate(signum, frame):
-    raise KeyboardInterrupt     # SIGTERM outside a load path: as Ctrl-C (a run's loop
-    # installs its own handlers and stops at the next step boundary)
+_signals_taken: list[int] = []
+
+
+def _stop(signum, frame):
+    """SIGTERM and SIGINT outside a load path (a run's loop installs its own handlers and
+    stops at the next step boundary): as Ctrl-C, and noted, because an import that the
+    signal interrupts may turn it into another error (numpy raises ImportError)."""
+    _signals_taken.append(signum)
+    raise KeyboardInterrupt
 
 
 def main(argv: list[str] | None = None) -> int:
-    import signal
-    import threading
-
-    args = build_parser().parse_args(argv)
     main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _terminate) if main_thread else None
+    _signals_taken.clear()
+    previous = ({s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
+                if main_thread else {})
+    try:
+        return _command(build_parser().parse_args(argv))
+    except BaseException as exc:     # from the first instruction on, also while importing
+        if not (isinstance(exc, KeyboardInterrupt) or _signals_taken):
+            raise
+        print("ldpm: interrupted", file=sys.stderr)
+        return 4
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _command(args: argparse.Namespace) -> int:
+    """The command, its errors turned into one line and the exit code (README)."""
     try:
         return args.func(args)
     except (CaseError, OptionsError) as exc:
@@ -293,9 +312,6 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         print(f"ldpm: solver error: {exc}", file=sys.stderr)
         return 3
-    except KeyboardInterrupt:
-        print("ldpm: interrupted", file=sys.stderr)
-        return 4
     except MemoryError:
         print("ldpm: error: out of memory (a smaller specimen or a coarser spacing)",
               file=sys.stderr)
@@ -303,9 +319,6 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:     # a full disk, a file vanished under the run
         print(f"ldpm: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

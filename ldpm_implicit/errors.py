@@ -1,8 +1,20 @@
-"""The one exception a user's mistake raises; the CLI prints it as one line, exit code 2."""
+"""The exceptions the CLI turns into its exit codes (README): a user's mistake (CaseError,
+OptionsError: one line, exit 2) and a failed solve (SolverError: exit 3). Kept free of
+heavy imports: the CLI imports this before it takes its signals' handlers."""
 
 
 class CaseError(ValueError):
     """Invalid input: the message names the field and the allowed range."""
+
+
+class SolverError(RuntimeError):
+    """A solve failed (singular system, divergence, an inaccurate answer); the message says
+    why and names the KSP/PC."""
+
+
+class OptionsError(SolverError):
+    """A PETSc option that names no known KSP/PC type, or that nothing reads: the user's
+    input (the CLI: one line, exit code 2)."""
 
 
 def registered(registry: dict, key: str, field: str):

@@ -93,7 +93,7 @@ def test_example_strength_sweep(tmp_path):
 
 def test_progress_lines_in_a_log_and_quiet(tmp_path, capsys):
     case = tmp_path / "c.toml"
-    from ldpm_implicit.study import dump_toml
+    from ldpm_implicit.studies import dump_toml
 
     data = Case.load(CASES / "paper_circles.toml", OVERRIDES).data
     case.write_text(dump_toml(data) + "\n")

@@ -63,7 +63,7 @@ def _set(data: dict, key: str, value) -> dict:
 
 
 def _toml(data: dict) -> str:
-    from ldpm_implicit.study import dump_toml
+    from ldpm_implicit.studies import dump_toml
 
     return dump_toml(data) + "\n"
 

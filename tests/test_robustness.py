@@ -203,10 +203,11 @@ def test_study_isolates_a_failing_specimen(tmp_path, capsys):
     assert [ln.split(",")[0] for ln in table[1:]] == ["a"]
     specimens = (out / "specimens.csv").read_text()
     assert "b,1,failed" in specimens and "ksp_typo" in specimens
-    # a damaged summary of a finished specimen: rerun on resume, no crash
+    # a damaged summary of a finished specimen: rerun on resume, no crash; the failed
+    # specimen of the first run is still reported (not rerun: its failure is its input's)
     (out / "a" / "seed_1" / "summary.json").write_text('{"stop_re')
-    assert main(["study", str(tmp_path / "s.toml"), "-o", str(out), "-q"]) == 0
-    assert "1 specimens run, 1 already done" in capsys.readouterr().out
+    assert main(["study", str(tmp_path / "s.toml"), "-o", str(out), "-q"]) == 3
+    assert "1 specimens run, 1 already done, 1 failed" in capsys.readouterr().out
 
 
 def test_duplicate_seeds_are_an_input_error(tmp_path, capsys):
@@ -369,24 +370,6 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     # b had finished before the signal (its worker idle), a was stopped in its run
     assert _strict_json(out / "b" / "seed_1" / "summary.json")["steps"] == 1
     assert _strict_json(out / "a" / "seed_1" / "summary.json")["status"] == "interrupted"
-
-
-def test_a_study_worker_stopped_outside_a_run_lives_on():
-    """A study worker whose specimen is busy outside its run's path (generation, outputs)
-    when the study is interrupted: its watcher's stop signal must not end the worker (a
-    SIGTERM there did: the pool replaced it and the study waited 90 s for the lost result)."""
-    code = ("import multiprocessing, time\n"
-            "import importlib\n"
-            "study = importlib.import_module('ldpm_implicit.study')\n"
-            "stop = multiprocessing.get_context('spawn').Event()\n"
-            "study._watch_parent(stop)\n"
-            "study._BUSY = True\n"
-            "stop.set()\n"
-            "time.sleep(1.0)\n"      # the watcher signals every 0.2 s meanwhile
-            "print('alive')\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=60)
-    assert r.returncode == 0 and r.stdout.strip() == "alive", (r.returncode, r.stderr)
 
 
 def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):

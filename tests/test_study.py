@@ -84,7 +84,7 @@ def test_missing_loading_section(study, capsys):
 def test_paper_study_files_parse():
     from conftest import CASES, PAPER_FAMILIES
 
-    from ldpm_implicit.study import read_study
+    from ldpm_implicit.studies import read_study
 
     full = read_study(CASES / "paper_compression.toml")
     quick = read_study(CASES / "paper_compression_quick.toml")

@@ -22,6 +22,8 @@ def replacing(path: str | Path):
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:      # a full disk, a file-size limit: the error names the file
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from None
     finally:
         if tmp.exists():
             tmp.unlink()

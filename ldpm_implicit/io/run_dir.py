@@ -104,16 +104,24 @@ class CurveWriter:
                  columns: tuple[str, ...] = CURVE_COLUMNS):
         self.path = path
         self.rows = list(rows)
-        self._fh = open(path, "w")
-        self._fh.write(",".join(columns) + "\n")      # plain CSV: meanings in curve.json
-        for r in self.rows:
-            self._fh.write(format_row(r))
-        self._fh.flush()
+        self._fh = self._named(open, path, "w")
+        text = ",".join(columns) + "\n" + "".join(format_row(r) for r in self.rows)
+        self._named(self._write, text)      # plain CSV: meanings in curve.json
 
     def append(self, row: tuple) -> None:
         self.rows.append(row)
-        self._fh.write(format_row(row))
+        self._named(self._write, format_row(row))
+
+    def _write(self, text: str) -> None:
+        self._fh.write(text)
         self._fh.flush()
+
+    def _named(self, fn, *args):
+        """``fn(*args)``; an OSError (a full disk, a file-size limit) names curve.csv."""
+        try:
+            return fn(*args)
+        except OSError as exc:
+            raise OSError(exc.errno, exc.strerror or str(exc), str(self.path)) from None
 
     def close(self) -> None:
         if not self._fh.closed:

@@ -19,16 +19,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import OptionsError, SolverError  # noqa: F401  (raised here, caught by callers)
+
 PREFIX = "ldpm_"
 
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
 SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
-
-
-class SolverError(RuntimeError):
-    """A solve failed (singular system, divergence, an inaccurate answer); the message says
-    why and names the KSP/PC."""
 
 
 def options_left(prefix: str = PREFIX) -> list[str]:
@@ -79,11 +76,6 @@ def pivoting_package(parallel: bool) -> str:
     if parallel and "superlu_dist" in present:
         return "superlu_dist"
     return "petsc"
-
-
-class OptionsError(SolverError):
-    """A PETSc option that names no known KSP/PC type, or that nothing reads: the user's
-    input (the CLI: one line, exit code 2)."""
 
 
 class LinearSolver:

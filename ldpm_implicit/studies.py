@@ -11,10 +11,7 @@ mesostructures.png and failure_patterns.png.
 from __future__ import annotations
 
 import json
-import multiprocessing
 import os
-import signal
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +24,7 @@ from .errors import CaseError
 from .io.files import output_dir, read_json, write_json, write_text
 from .io.progress import Progress
 from .io.study_outputs import RESUMABLE, is_done, read_curve_safe, write_study_outputs
+from .study_engine import RETRIES, WorkerDied, run_jobs, stop_asked
 from .tomltable import Table, load_toml
 
 
@@ -127,62 +125,10 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
     return jobs
 
 
-_STOP = None        # in a worker: the study's stop event
-_BUSY = False       # in a worker: a specimen is being run (guarded by _BUSY_LOCK)
-_BUSY_LOCK = threading.Lock()
-
-
-def _watch_parent(stop) -> None:
-    """In a worker: exit as soon as the study's process is gone (kill -9 of the parent left
-    workers writing for ~20 s, one for ever); when the study is interrupted (``stop``), stop
-    a run in progress at its next step boundary with a checkpoint, and exit if it has not
-    stopped within a minute.
-
-    The stop is SIGINT to itself, repeated until the run's own handler (which notes it and
-    stops at a step boundary) takes it: the worker ignores SIGINT outside a run's path, so a
-    signal that comes while a specimen is being generated or its outputs written is not
-    lost and does not end the worker (a SIGTERM there killed it, the pool started another,
-    and the study waited 90 s for the lost specimen's result: measured under load). SIGTERM
-    stays lethal: it is how ``Pool.terminate`` ends the workers. A worker with no run is
-    left to the pool: one killed while it waits for a task dies holding the task queue's
-    lock, and ``Pool.terminate`` then waits for that lock for ever (measured: a study
-    interrupted after one of its two specimens had finished hung)."""
-    global _STOP
-    _STOP = stop
-    parent = os.getppid()
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-    def watch():
-        while os.getppid() == parent and not stop.is_set():
-            time.sleep(0.2)
-        if os.getppid() != parent:
-            os._exit(1)
-        deadline = time.monotonic() + 60.0
-        while time.monotonic() < deadline:
-            with _BUSY_LOCK:
-                if not _BUSY:
-                    return
-                os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(0.2)
-        os._exit(1)      # (in its run, so not holding the task queue's lock)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
 def _run_one(job) -> tuple[str, int, str, dict]:
-    """One specimen, isolated: any failure is its result, never the study's end."""
-    global _BUSY
+    """One specimen in a worker, isolated: any failure is its result, never the study's end."""
     fam, seed, d = job
-    t0 = time.perf_counter()
-    with _BUSY_LOCK:
-        if _STOP is not None and _STOP.is_set():
-            return fam, seed, "not run (the study was interrupted)", {"wall_time_s": 0.0}
-        _BUSY = True
-    try:
-        return _run_specimen(fam, seed, d, t0)
-    finally:
-        with _BUSY_LOCK:
-            _BUSY = False
+    return _run_specimen(fam, seed, d, time.perf_counter())
 
 
 def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, str, dict]:
@@ -202,62 +148,66 @@ def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, st
         status = "ok" if s.get("status") == "finished" else \
             f"{s.get('status')}: {s.get('stop_reason')}"
     except Exception as exc:       # a failure of one specimen is recorded, not raised
-        s, status = {}, f"failed: {type(exc).__name__}: {exc}"
-        prev = read_json(d / "summary.json") or {}
-        write_json(d / "summary.json", {**prev, "status": "failed", "complete": False,
-                                        "stop_reason": status})
+        if stop_asked():
+            raise KeyboardInterrupt from exc     # the study's stop, not the specimen's failure
+        status = f"failed: {type(exc).__name__}: {exc}"
+        s = _mark_failed(d, status)
     return fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}
 
 
 def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict:
-    """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}.
+    """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}, where
+    ``failed`` lists every specimen whose summary says failed, of this run or an earlier one.
     A specimen is done when its summary says it finished (or failed with a reason); a
-    damaged, partial or interrupted one is run again."""
+    damaged, partial or interrupted one is run again. A specimen whose worker dies is run
+    again once, then marked failed (study_engine.py)."""
     study = read_study(path)
     out = output_dir(out)
     jobs = specimen_cases(study, out)
     todo = [j for j in jobs if not _done(j[2])]
-    failed = []
     bar = Progress(f"study {study.name}", total=len(todo), unit="specimen", enabled=progress)
-    def report(fam, seed, status, s):
+
+    def report(job, result) -> None:
+        if isinstance(result, WorkerDied):
+            fam, seed, d = job
+            status = f"failed: {result}, {RETRIES + 1} times"
+            result = fam, seed, status, _mark_failed(d, status)
+        fam, seed, status, s = result
         peak = s.get("peak_stress")
         bar.line(f"{fam} seed {seed}: {status}; peak "
                  f"{'-' if peak is None else f'{peak:.2f} MPa'}, reached 20 %: "
                  f"{'yes' if s.get('reached_20pct_post_peak') else 'no'}, "
-                 f"{s['wall_time_s']:.0f} s")
+                 f"{s.get('wall_time_s', 0.0):.0f} s")
         bar.update()
-        if status != "ok":
-            failed.append(f"{fam} seed {seed}: {status}")
 
-    if todo:
-        ctx = multiprocessing.get_context("spawn")      # PETSc must start in each process
-        stop = ctx.Event()
-        pool = ctx.Pool(min(study.processes, len(todo)), initializer=_watch_parent,
-                        initargs=(stop,))
-        results = pool.imap_unordered(_run_one, todo)
-        try:
-            for item in results:
-                report(*item)
-            pool.close()
-        except KeyboardInterrupt:
-            # Ctrl-C or SIGTERM: each running specimen stops at its next step with a
-            # checkpoint (resumed by the next `ldpm study`), the queued ones are not started
-            stop.set()
-            deadline = time.monotonic() + 90.0
-            try:
-                while True:
-                    report(*results.next(timeout=max(0.1, deadline - time.monotonic())))
-            except (StopIteration, multiprocessing.TimeoutError, KeyboardInterrupt):
-                pass
-            pool.terminate()
-            bar.close()
-            write_study_outputs(study, out, jobs)
-            raise
-        finally:
-            pool.join()
-    bar.close()
-    write_study_outputs(study, out, jobs)
+    def on_retry(job, reason: str) -> None:
+        bar.line(f"{job[0]} seed {job[1]}: {reason}; running it again")
+
+    def stopped(job):
+        return job[0], job[1], "interrupted: the study stopped (resumable)", {}
+
+    try:
+        if todo:
+            run_jobs(_run_one, todo, study.processes, report, on_retry, stopped)
+    finally:
+        # Ctrl-C or SIGTERM too: each running specimen stopped at its next step with a
+        # checkpoint (resumed by the next `ldpm study`), the queued ones not started
+        bar.close()
+        write_study_outputs(study, out, jobs)
+    failed = []
+    for fam, seed, d in jobs:
+        s = read_json(d / "summary.json") or {}
+        if s.get("status") == "failed":
+            failed.append(f"{fam} seed {seed}: {s.get('stop_reason', 'failed')}")
     return {"ran": len(todo), "skipped": len(jobs) - len(todo), "failed": failed}
+
+
+def _mark_failed(d: Path, reason: str) -> dict:
+    """A specimen's summary marked failed with ``reason`` (what it said before is kept)."""
+    s = {**(read_json(d / "summary.json") or {}), "status": "failed", "complete": False,
+         "stop_reason": reason}
+    write_json(d / "summary.json", s)
+    return s
 
 
 def _done(d: Path) -> bool:
