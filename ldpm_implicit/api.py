@@ -43,11 +43,17 @@ class Result:
         """What ``ldpm run`` exits with for this result (README, "Exit codes")."""
         return pipeline.EXIT_CODES.get(self.summary.get("status", "finished"), 3)
 
-    def save(self, directory: str | Path) -> Path:
-        """Write the files ``ldpm run`` writes into ``directory`` (created)."""
-        directory = Path(directory)
+    def save(self, directory: str | Path, overwrite: bool = False) -> Path:
+        """Write the files ``ldpm run`` writes into ``directory`` (created). A folder that
+        holds another run's files is refused unless ``overwrite`` (they are cleared first)."""
+        from .io.files import output_dir
+        from .io.run_dir import LOCK_FILE, claim_folder
+
+        directory = output_dir(directory)
         if directory.resolve() != self.directory.resolve():
-            shutil.copytree(self.directory, directory, dirs_exist_ok=True)
+            with claim_folder(directory, overwrite, "save"):
+                shutil.copytree(self.directory, directory, dirs_exist_ok=True,
+                                ignore=shutil.ignore_patterns(LOCK_FILE))
         return directory
 
 
@@ -76,10 +82,20 @@ def run(case: Case, out: str | Path | None = None, progress: bool = False, *,
     (a folder holding another run's results is refused unless ``overwrite``; ``resume``
     continues from its checkpoint), else into a temporary folder (``Result.save`` copies
     it). A numerical failure or a stop is reported in ``summary["status"]``, not raised."""
-    if resume and overwrite:
-        from .errors import CaseError
+    from .errors import CaseError
 
+    if not isinstance(case, Case):
+        raise CaseError(f"case: expected an ldpm_implicit.Case (Case.load, Case.from_dict), "
+                        f"got {type(case).__name__}")
+    for name, flag in (("resume", resume), ("overwrite", overwrite), ("progress", progress)):
+        if not isinstance(flag, bool):
+            raise CaseError(f"{name}: expected True or False, got {flag!r}")
+    if resume and overwrite:
         raise CaseError("resume and overwrite: give one of them")
+    if isinstance(checkpoint_every, bool) or not isinstance(checkpoint_every, int) \
+            or checkpoint_every < 1:
+        raise CaseError(f"checkpoint_every = {checkpoint_every!r}: must be an integer >= 1 "
+                        "(steps between two checkpoints)")
     tmp = None
     if out is None:
         tmp = tempfile.TemporaryDirectory(prefix="ldpm_run_")

@@ -130,14 +130,21 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_tessellate(args: argparse.Namespace) -> int:
-    from . import pipeline
-    from .io.files import output_dir, write_json
-    from .io.lattice_io import write_cells_vtu, write_facets_csv, write_facets_vtu
-    from .io.plots import save_tessellation
+    from .io.files import output_dir
+    from .io.run_dir import claim_folder
 
     case = _case(args.case, args.set)
     out = output_dir(args.output)
-    _refuse_run_folder(out, args.overwrite)
+    with claim_folder(out, args.overwrite, "tessellate"):
+        return _tessellate(args, case, out)
+
+
+def _tessellate(args: argparse.Namespace, case, out: Path) -> int:
+    from . import pipeline
+    from .io.files import write_json
+    from .io.lattice_io import write_cells_vtu, write_facets_csv, write_facets_vtu
+    from .io.plots import save_tessellation
+
     meso, gen = pipeline.mesostructure(case, out, not args.quiet, args.allow_large)
     lattice = pipeline.tessellate(case, meso, allow_large=args.allow_large)
     write_facets_csv(out / "facets.csv", lattice)
@@ -160,30 +167,18 @@ def cmd_tessellate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _refuse_run_folder(out: Path, overwrite: bool) -> None:
-    """generate/tessellate must not replace a run's summary: refused unless --overwrite."""
-    from .io.files import read_json
-    from .io.run_dir import clear_run_files
-
-    s = read_json(out / "summary.json") or {}
-    if "law" in s:
-        if not overwrite:
-            raise CaseError(f"{out}: holds the results of a run ({s.get('case')!r}); "
-                            "--overwrite replaces them")
-        clear_run_files(out)
-
-
 def cmd_generate(args: argparse.Namespace) -> int:
     from . import pipeline
     from .io.files import output_dir
+    from .io.run_dir import claim_folder
 
     out = Path(args.output)
     results = []
     for path in args.cases:
         case = _case(path, args.set)
         target = output_dir(out if len(args.cases) == 1 else out / Path(path).stem)
-        _refuse_run_folder(target, args.overwrite)
-        meso, s = pipeline.generate(case, target, not args.quiet, args.allow_large)
+        with claim_folder(target, args.overwrite, "generate"):
+            meso, s = pipeline.generate(case, target, not args.quiet, args.allow_large)
         print(f"{case.name}: {s['n_particles']} particles, fraction "
               f"{s['fraction_actual']:.4f} (target {s['fraction_target']:.4f}), "
               f"placement {s['wall_time_s']['placement_s']:.2f} s -> {target}")
@@ -197,13 +192,21 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 
 def cmd_facet_path(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .mechanics.facet_path import drive, read_path, write_output
     from .mechanics.params import FacetParams, read_params
 
     params = read_params(args.params) if args.params else FacetParams()
     if not (args.length > 0 and math.isfinite(args.length)):
         raise CaseError(f"--length = {args.length}: must be a finite strut length > 0 (mm)")
-    out = drive(params, args.length, read_path(args.path))
+    with np.errstate(all="ignore"):     # a non-finite result is refused below, by name
+        out = drive(params, args.length, read_path(args.path))
+    bad = [k for k, v in out.items() if not np.isfinite(v).all()]
+    if bad:
+        k = int(np.argmin(np.isfinite(out[bad[0]])))
+        raise SolverError(f"{args.path}: step {k + 1}: {', '.join(bad)} not finite (strains "
+                          "beyond what the law can evaluate); nothing written")
     from .io.files import output_dir
 
     output_dir(Path(args.output).parent)

@@ -15,6 +15,7 @@ import copy
 import dataclasses
 import hashlib
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -38,6 +39,7 @@ from .solvers.path import PathSettings
 from .tessellation.inputs import Tessellation, parse_tessellation
 from .tomltable import Table, load_toml
 
+HASH_STAGES = ("particles", "lattice", "run")    # what Case.inputs_hash hashes
 # the flat [solver] keys before each scheme had its table: where each went
 MOVED = {"newton": "[solver.newton] method", "arc_length": "[solver.newton] arc_length",
          "softening": "[solver.newton] softening",
@@ -108,6 +110,9 @@ class Case:
         aggregates), "lattice" (and the tessellation), "run" (and material, loading,
         solver; not the wall-time cap, a safety stop). Cached outputs are reused only
         when it matches."""
+        if stage not in HASH_STAGES:
+            raise CaseError(f"inputs_hash: stage {stage!r} is not one of "
+                            f"{', '.join(HASH_STAGES)}")
         parts = {"seed": self.seed, "specimen": self.specimen, "aggregates": self.aggregates}
         if stage in ("lattice", "run"):
             parts["tessellation"] = self.tessellation
@@ -142,9 +147,20 @@ def read_case(path: str | Path, overrides: dict | None = None) -> Case:
     return Case.load(path, overrides)
 
 
+def _copy(value):
+    try:
+        return copy.deepcopy(value)
+    except RecursionError:
+        raise CaseError("overrides: nested too deep to be a case (its tables are at most "
+                        "three deep)") from None
+
+
 def apply_overrides(data: dict, overrides: dict | None) -> dict:
     """A copy of ``data`` with each dotted key of ``overrides`` set ("solver.control")."""
-    out = copy.deepcopy(data)
+    if overrides is not None and not isinstance(overrides, Mapping):
+        raise CaseError(f"overrides: expected a mapping of dotted keys to values (such as "
+                        f"{{'specimen.width': 40.0}}), got {type(overrides).__name__}")
+    out = _copy(data)
     for key, value in (overrides or {}).items():
         parts = key.split(".") if isinstance(key, str) else []
         if not parts or not all(parts):
@@ -156,7 +172,7 @@ def apply_overrides(data: dict, overrides: dict | None) -> dict:
             if not isinstance(table, dict):
                 raise CaseError(f"overrides: {key}: {'.'.join(parts[:k + 1])} is a value, "
                                 "not a table")
-        table[parts[-1]] = copy.deepcopy(value)
+        table[parts[-1]] = _copy(value)
     return out
 
 
@@ -175,6 +191,8 @@ def _plain(obj):
 
 
 def parse_case(data: dict, default_name: str = "case") -> Case:
+    if not isinstance(default_name, str):
+        raise CaseError(f"name: expected a string, got {type(default_name).__name__}")
     root = Table(data, "")
     name = root.get("name", str, default_name)
     seed = root.integer("seed", lo=0)
@@ -203,6 +221,9 @@ def parse_solver(t: Table) -> SolverConfig:
     opts = t.get("petsc_options", dict, {})
     options = {}
     for key, value in opts.items():
+        if not isinstance(key, str) or not key.lstrip("-"):
+            raise CaseError(f"[solver.petsc_options] {key!r}: an option's name must be a "
+                            "non-empty string (e.g. ksp_type)")
         if not isinstance(value, (str, int, float)) or isinstance(value, bool):
             raise CaseError(f"[solver.petsc_options] {key}: must be a string or number")
         options[str(key).lstrip("-")] = str(value)

@@ -217,6 +217,11 @@ def _summary(head: dict, status: str, error: str | None, res, rows: list, system
     else:
         summary.update({"stop_reason": error, "failures": [error]})
     summary["steps"] = len(res.records) if res is not None else max(len(rows) - 1, 0)
+    bad = next((k for k, r in enumerate(rows)
+                if not all(np.isfinite(v) for v in r if isinstance(v, float))), None)
+    if bad is not None:           # never written as a success
+        summary.update({"status": "failed", "complete": False,
+                        "stop_reason": f"step {bad}: non-finite values in the curve"})
     summary["solver"] = system.solver.description     # as it ended (a fallback: said)
     if system.solver.fallback_note:
         summary["failures"].insert(0, system.solver.fallback_note)

@@ -6,6 +6,7 @@ an interrupted run keeps every accepted step and can be resumed."""
 from __future__ import annotations
 
 import dataclasses
+import sys
 import time
 from pathlib import Path
 
@@ -13,6 +14,7 @@ import numpy as np
 
 from .config import Case
 from .errors import CaseError
+from .io.curves import curve_columns
 from .io.files import write_json
 from .io.run_dir import RunDir, cached_summary
 from .path_run import CHECKPOINT_EVERY, path_problem, run_nonlinear  # noqa: F401
@@ -24,6 +26,14 @@ EXIT_CODES = {"finished": 0, "failed": 3, "stopped": 4, "interrupted": 4}
 # spacing must not run for hours or exhaust the memory
 MAX_PARTICLES = 200_000
 MAX_GRID_POINTS = 20_000_000     # about 4 GiB of grid arrays at ~200 bytes a point
+# what even allow_large does not lift: more than any machine holds (numpy's own limits)
+HARD_MAX_PARTICLES = 1e9
+HARD_MAX_GRID_POINTS = 1e11
+# a lattice represents its specimen with at least this many particles across the smaller
+# side (sqrt(n x smaller / larger)); fewer give a peak of hundreds of MPa or nu near 1
+MIN_PARTICLES_ACROSS = 3.0
+# a generation that placed less than this share of its target fraction is refused
+MIN_FRACTION_REACHED = 0.5
 
 
 def mpi_rank() -> int:
@@ -34,22 +44,35 @@ def mpi_rank() -> int:
 
 def check_limits(case: Case, allow_large: bool = False) -> None:
     """Estimated particles and grid points against the bounds, before any work."""
-    if allow_large:
-        return
     agg, spec = case.aggregates, case.specimen
     area = spec.width * spec.height
     # at most this many particles: the aggregate area in discs of the smallest diameter
     n = agg.fraction * area / (np.pi / 4 * agg.d_min**2)
-    if n > MAX_PARTICLES:
+    pts = area / case.spacing() ** 2 if case.tessellation.method == "grid" else 0.0
+    limit_n, limit_pts = ((HARD_MAX_PARTICLES, HARD_MAX_GRID_POINTS) if allow_large else
+                          (MAX_PARTICLES, MAX_GRID_POINTS))
+    hint = "--allow-large if meant" if not allow_large else "more than any machine holds"
+    if not n <= limit_n:
         raise CaseError(f"[specimen] width x height = {area:.4g} mm^2 with d_min = "
-                        f"{agg.d_min} mm: up to {n:.3g} particles (limit {MAX_PARTICLES}); "
-                        "--allow-large if meant")
-    if case.tessellation.method == "grid":
-        pts = area / case.spacing() ** 2
-        if pts > MAX_GRID_POINTS:
-            raise CaseError(f"[tessellation] spacing = {case.spacing():.3g} mm: {pts:.3g} grid "
-                            f"points (limit {MAX_GRID_POINTS:.3g}, ~{pts * 200 / 2**30:.0f} "
-                            "GiB); --allow-large if meant")
+                        f"{agg.d_min} mm: up to {n:.3g} particles (limit {limit_n:.3g}); "
+                        f"{hint}")
+    if not pts <= limit_pts:
+        raise CaseError(f"[tessellation] spacing = {case.spacing():.3g} mm: {pts:.3g} grid "
+                        f"points (limit {limit_pts:.3g}, ~{pts * 200 / 2**30:.3g} "
+                        f"GiB); {hint}")
+
+
+def check_generated(case: Case, meso) -> None:
+    """A mesostructure of no particle, or far short of its target fraction, is refused."""
+    agg = case.aggregates
+    if meso.n == 0:
+        raise CaseError(f"[aggregates] fraction = {agg.fraction}: no particle placed (the "
+                        "aggregate area is below one particle of d_min); a larger fraction, "
+                        "a smaller d_min or a larger specimen")
+    if meso.fraction < MIN_FRACTION_REACHED * agg.fraction:
+        raise CaseError(f"[aggregates] fraction = {agg.fraction}: only {meso.fraction:.4f} "
+                        f"placed (below {MIN_FRACTION_REACHED:.0%} of the target); a lower "
+                        "fraction, a wider grading or a larger max_tries")
 
 
 # --------------------------------------------------------------------------- generation
@@ -80,6 +103,7 @@ def generate(case: Case, out: Path | None = None, progress: bool = False,
 
     check_limits(case, allow_large)
     meso, times = generate_mesostructure(case, progress=progress)
+    check_generated(case, meso)
     summary = generation_summary(case, meso, times)
     if out is not None:
         t0 = time.perf_counter()
@@ -110,9 +134,13 @@ def tessellate(case: Case, meso, method: str | None = None, allow_large: bool = 
     from .tessellation import tessellate as make
 
     check_limits(case, allow_large)
-    if meso.n < 3:
-        raise CaseError(f"{meso.n} particle(s): too few particles for a lattice (at least "
-                        "3; a larger specimen or a larger fraction)")
+    w, h = case.specimen.width, case.specimen.height
+    across = np.sqrt(meso.n * min(w, h) / max(w, h))
+    if not across >= MIN_PARTICLES_ACROSS:
+        raise CaseError(f"{meso.n} particle(s), about {across:.1f} across the specimen's "
+                        f"{min(w, h):g} mm side: too few particles for a lattice to represent "
+                        f"it (at least {MIN_PARTICLES_ACROSS:g} across); a larger fraction, a "
+                        "smaller d_max or a larger specimen")
     return make(case, meso, method)
 
 
@@ -145,8 +173,20 @@ def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
     if rank != 0 and mode == "resume":
         raise CaseError("--resume: a run on several MPI ranks is not checkpointed (run it on "
                         "one rank to resume)")
-    rd = RunDir(out, case.inputs_hash("run"), mode, rank)
+    with RunDir(out, case.inputs_hash("run"), mode, rank) as rd:
+        return _run_in(case, rd, rank, progress, allow_large, checkpoint_every)
+
+
+def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool,
+            checkpoint_every: int):
+    """run_case in its (locked) directory."""
     if rd.checkpoint is not None and rd.checkpoint.get("status") == "finished":
+        # resumed when finished: its outputs checked against the checkpoint, repaired
+        columns = curve_columns(scene_for(case.require_loading().kind).columns)
+        rewritten = rd.restore_finished(columns)
+        if rewritten:
+            print(f"ldpm: {rd.path}: {', '.join(rewritten)} missing or damaged, rewritten "
+                  "from the finished run's checkpoint", file=sys.stderr)
         return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
     # MPI: rank 0 writes; the others generate the same specimen (one seed, one stream)
     meso, gen = mesostructure(case, rd.path if rank == 0 else None, progress and rank == 0,

@@ -23,7 +23,8 @@ from .config import Case
 from .errors import CaseError
 from .io.files import output_dir, read_json, write_json, write_text
 from .io.progress import Progress
-from .io.study_outputs import RESUMABLE, is_done, read_curve_safe, write_study_outputs
+from .io.run_dir import CHECKPOINT, FolderLock, damaged_outputs
+from .io.study_outputs import is_done, read_curve_safe, write_study_outputs
 from .study_engine import RETRIES, WorkerDied, run_jobs, stop_asked
 from .tomltable import Table, load_toml
 
@@ -136,8 +137,9 @@ def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, st
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint
-        resumable = (d / "checkpoint.pkl").exists() and (read_json(d / "summary.json") or {}
-                                                          ).get("status") in RESUMABLE
+        # (or a finished one whose outputs were damaged: rewritten from its checkpoint)
+        resumable = (d / CHECKPOINT).exists() and (read_json(d / "summary.json") or {}
+                                                   ).get("status") != "failed"
         try:
             res = run(case, d, resume=resumable, overwrite=not resumable)
         except CaseError:
@@ -163,6 +165,11 @@ def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict
     again once, then marked failed (study_engine.py)."""
     study = read_study(path)
     out = output_dir(out)
+    with FolderLock(out, "study"):      # one study per folder (its specimens are locked too)
+        return _run_study(study, out, progress)
+
+
+def _run_study(study: Study, out: Path, progress: bool) -> dict:
     jobs = specimen_cases(study, out)
     todo = [j for j in jobs if not _done(j[2])]
     bar = Progress(f"study {study.name}", total=len(todo), unit="specimen", enabled=progress)
@@ -211,7 +218,12 @@ def _mark_failed(d: Path, reason: str) -> dict:
 
 
 def _done(d: Path) -> bool:
-    return is_done(read_json(d / "summary.json"), read_curve_safe(d / "curve.csv"))
+    """Done and whole: a finished specimen's curve.csv and summary.json are those of its
+    checkpoint (a curve cut short is not accepted)."""
+    s = read_json(d / "summary.json")
+    if not is_done(s, read_curve_safe(d / "curve.csv")):
+        return False
+    return s.get("status") != "finished" or not damaged_outputs(d)
 
 
 @dataclass

@@ -28,6 +28,8 @@ def load_toml(path: str | Path, what: str = "case file") -> dict:
         raise CaseError(f"{path}: not a text file in UTF-8 (a {what} is TOML)") from None
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise CaseError(f"{path}: nested too deep to be a {what}") from None
     except OSError as exc:
         raise CaseError(f"{path}: cannot read the {what} ({exc.strerror})") from None
 
@@ -53,7 +55,11 @@ class Table:
             return default
         value = self.data[key]
         if kind is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
+            try:
+                value = float(value)
+            except OverflowError:
+                raise CaseError(f"{self.name(key)}: {str(value)[:12]}... is too large for a "
+                                "number") from None
         kinds = kind if isinstance(kind, tuple) else (kind,)
         if isinstance(value, bool) and bool not in kinds:
             raise CaseError(f"{self.name(key)}: expected {_kind_name(kind)}, got a boolean")

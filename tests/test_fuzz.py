@@ -140,9 +140,48 @@ def test_strain_path_files_never_trace(tmp_path, capsys, body):
     code = main(["facet-path", "--path", str(path), "--length", "5",
                  "-o", str(tmp_path / "f.csv")])
     err = capsys.readouterr().err.strip()
-    assert code in (0, 2), (code, err)
-    if code == 2:
+    assert code in (0, 2, 3), (code, err)       # 3: strains beyond what the law evaluates
+    if code:
         assert len(err.splitlines()) == 1 and "Traceback" not in err
+        assert not (tmp_path / "f.csv").exists()
+
+
+def _invalid_for(name: str):
+    """Values that ``ldpm_implicit.run``'s argument ``name`` must refuse."""
+    anything = st.one_of(st.none(), st.text(max_size=4), st.floats(), st.integers(-10, 10),
+                         st.booleans(), st.lists(st.integers(), max_size=2))
+    if name == "checkpoint_every":
+        return anything.filter(lambda v: isinstance(v, bool) or not isinstance(v, int)
+                               or v < 1)
+    return anything.filter(lambda v: not isinstance(v, bool))
+
+
+@given(data=st.data(), name=st.sampled_from(["resume", "overwrite", "progress",
+                                             "checkpoint_every"]))
+def test_wrong_api_arguments_are_one_line_case_errors(tmp_path, data, name):
+    from ldpm_implicit import run
+
+    value = data.draw(_invalid_for(name))
+    with pytest.raises(CaseError) as err:
+        run(Case.from_dict(BASE), tmp_path / "o", **{name: value})
+    assert "\n" not in str(err.value) and name in str(err.value)
+    assert not (tmp_path / "o").exists()           # refused before anything is written
+
+
+@given(depth=st.integers(1, 5000), where=st.sampled_from(["overrides", "toml"]))
+def test_any_nesting_depth_is_a_case_or_a_case_error(tmp_path, depth, where):
+    """The probe's RecursionError at ~600 levels: deep overrides and deep TOML arrays."""
+    try:
+        if where == "overrides":
+            deep: object = 1.0
+            for _ in range(depth):
+                deep = {"x": deep}
+            Case.from_dict(BASE, {"specimen.extra": deep})
+        else:
+            (tmp_path / "c.toml").write_text("a = " + "[" * depth + "]" * depth + "\n")
+            Case.load(tmp_path / "c.toml")
+    except CaseError as exc:
+        assert "\n" not in str(exc)
 
 
 @pytest.mark.parametrize("length", ["0", "-1", "nan", "inf"])

@@ -1,6 +1,7 @@
 """Runs that survive interruption and never lie (issue 14): each test holds one defect that
 main had (streaming, resume, input keys, verified solves, exit codes, one-line errors)."""
 
+import csv
 import json
 import os
 import signal
@@ -199,10 +200,17 @@ def test_study_isolates_a_failing_specimen(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["study", str(tmp_path / "s.toml"), "-o", str(out), "-q"]) == 3
     assert "1 failed" in capsys.readouterr().out
-    table = (out / "study.csv").read_text().splitlines()
-    assert [ln.split(",")[0] for ln in table[1:]] == ["a"]
-    specimens = (out / "specimens.csv").read_text()
-    assert "b,1,failed" in specimens and "ksp_typo" in specimens
+    # a family with no finished specimen keeps its row; every row as wide as its header
+    with open(out / "study.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [(r["family"], r["specimens"], r["failed"]) for r in table] == [
+        ("a", "1", "0"), ("b", "0", "1")]
+    assert table[1]["peak_stress_mean"] == "nan"
+    with open(out / "specimens.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert {len(r) for r in rows} == {len(rows[0])}
+    b = dict(zip(rows[0], rows[2]))
+    assert (b["family"], b["status"]) == ("b", "failed") and "ksp_typo" in b["reason"]
     # a damaged summary of a finished specimen: rerun on resume, no crash; the failed
     # specimen of the first run is still reported (not rerun: its failure is its input's)
     (out / "a" / "seed_1" / "summary.json").write_text('{"stop_re')

@@ -45,9 +45,14 @@ def finite(obj):
     return obj
 
 
+def json_text(data: dict) -> str:
+    """What write_json writes: None for NaN and infinities (strict JSON parsers reject them)."""
+    return json.dumps(finite(data), indent=2, allow_nan=False) + "\n"
+
+
 def write_json(path: str | Path, data: dict) -> None:
-    """JSON, atomically, with None for NaN and infinities (strict JSON parsers reject them)."""
-    write_text(path, json.dumps(finite(data), indent=2, allow_nan=False) + "\n")
+    """JSON (json_text), atomically."""
+    write_text(path, json_text(data))
 
 
 def write_with(path: str | Path, writer: Callable[[Path], None]) -> None:

@@ -3,13 +3,14 @@ mean_curves.png, mesostructures.png and failure_patterns.png, from the specimens
 
 from __future__ import annotations
 
-import json
+import csv
+import io
 from pathlib import Path
 
 import numpy as np
 
 from .curves import read_curve
-from .files import read_json, replacing, write_text, write_with
+from .files import read_json, write_text, write_with
 
 RESUMABLE = ("running", "interrupted", "stopped")
 
@@ -55,34 +56,10 @@ def write_study_outputs(study, out: Path, jobs) -> None:
     _write_specimens(out / "specimens.csv", specimens)
     failed = {fam: sum(1 for f, _, s in specimens if f == fam and s.get("status") == "failed")
               for fam in study.families}
-    with replacing(out / "study.csv") as tmp, open(tmp, "w") as fh:
-        # peaks average only the specimens whose peak was passed (a run stopped while the
-        # load still rose has a last step, not a peak); complete: reached its target
-        fh.write("family,specimens,peak_stress_mean,peak_stress_std,strain_at_peak_mean,"
-                 "energy_to_20pct_post_peak_mean,reached_20pct,E_apparent_mean,peak_passed,"
-                 "complete,post_peak_energy_mean,post_peak_energy_std,"
-                 "softening_modulus_lateral_mean,softening_modulus_lateral_std,failed\n")
-        for fam in study.families:
-            ss = [s for f, _, s in rows if f == fam]
-            if not ss:
-                continue
-
-            passed = [x for x in ss if x.get("peak_passed", True)]
-
-            def col(k, ss=ss):
-                return np.array([np.nan if x.get(k) is None else x[k] for x in ss],
-                                dtype=float)
-
-            peaks = col("peak_stress", passed)
-            fh.write(f"{fam},{len(ss)},{np.mean(peaks) if passed else np.nan:.4g},"
-                     f"{np.std(peaks, ddof=1) if len(passed) > 1 else 0:.3g},"
-                     f"{np.mean(col('strain_at_peak', passed)) if passed else np.nan:.4g},"
-                     f"{np.mean(col('energy_to_20pct_post_peak')):.4g},"
-                     f"{int(sum(bool(x.get('reached_20pct_post_peak')) for x in ss))},"
-                     f"{np.mean(col('E_apparent')):.5g},{len(passed)},"
-                     f"{int(sum(bool(x.get('complete', True)) for x in ss))},"
-                     f"{_mean_std(col('post_peak_energy'))},"
-                     f"{_mean_std(col('softening_modulus_lateral'))},{failed[fam]}\n")
+    table = [STUDY_COLUMNS]
+    for fam in study.families:
+        table.append(_family_row(fam, [s for f, _, s in rows if f == fam], failed[fam]))
+    _write_csv(out / "study.csv", table)
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4))
     for fam, cs in curves.items():
@@ -125,17 +102,64 @@ def write_study_outputs(study, out: Path, jobs) -> None:
         save_cracks(out / "failure_patterns.png", panels)
 
 
+# study.csv's columns: peaks average only the specimens whose peak was passed (a run stopped
+# while the load still rose has a last step, not a peak); complete: reached its target; a
+# family with no finished specimen keeps its row (specimens = 0)
+STUDY_COLUMNS = ("family", "specimens", "peak_stress_mean", "peak_stress_std",
+                 "strain_at_peak_mean", "energy_to_20pct_post_peak_mean", "reached_20pct",
+                 "E_apparent_mean", "peak_passed", "complete", "post_peak_energy_mean",
+                 "post_peak_energy_std", "softening_modulus_lateral_mean",
+                 "softening_modulus_lateral_std", "failed")
+SPECIMEN_COLUMNS = ("peak_stress", "strain_at_peak", "reached_20pct_post_peak", "complete",
+                    "max_out_of_balance", "energy_residual", "steps", "wall_time_s")
+
+
+def _family_row(fam: str, ss: list[dict], failed: int) -> list[str]:
+    """study.csv's row of one family from its finished specimens' summaries ``ss``."""
+    passed = [x for x in ss if x.get("peak_passed", True)]
+
+    def col(k, ss=ss):
+        return np.array([np.nan if x.get(k) is None else x[k] for x in ss], dtype=float)
+
+    def mean(v: np.ndarray) -> float:
+        return float(np.mean(v)) if v.size else np.nan
+
+    peaks = col("peak_stress", passed)
+    return [fam, str(len(ss)), f"{mean(peaks):.4g}",
+            f"{np.std(peaks, ddof=1) if len(passed) > 1 else 0:.3g}",
+            f"{mean(col('strain_at_peak', passed)):.4g}",
+            f"{mean(col('energy_to_20pct_post_peak')):.4g}",
+            str(int(sum(bool(x.get("reached_20pct_post_peak")) for x in ss))),
+            f"{mean(col('E_apparent')):.5g}", str(len(passed)),
+            str(int(sum(bool(x.get("complete", True)) for x in ss))),
+            *_mean_std(col("post_peak_energy")).split(","),
+            *_mean_std(col("softening_modulus_lateral")).split(","), str(failed)]
+
+
+def _write_csv(path: Path, table: list) -> None:
+    """Rows through the csv module: a field with a comma or a quote is quoted, so a reader
+    sees every row as wide as the header."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerows(table)
+    write_text(path, buf.getvalue())
+
+
+def _field(v) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, dict):       # a time split by stage (a generation's): its total
+        return str(sum(x for x in v.values() if isinstance(x, (int, float))))
+    return str(v)
+
+
 def _write_specimens(path: Path, specimens) -> None:
     """One row per specimen: its status and, for a failed or unfinished one, the reason."""
-    cols = ("peak_stress", "strain_at_peak", "reached_20pct_post_peak", "complete",
-            "max_out_of_balance", "energy_residual", "steps", "wall_time_s")
-    lines = ["family,seed,status," + ",".join(cols) + ",reason"]
+    table = [("family", "seed", "status", *SPECIMEN_COLUMNS, "reason")]
     for fam, seed, s in specimens:
-        vals = ["" if s.get(k) is None else str(s.get(k)) for k in cols]
         reason = "" if s.get("status") == "finished" else str(s.get("stop_reason", "not run"))
-        lines.append(f"{fam},{seed},{s.get('status', 'not run')}," + ",".join(vals)
-                     + "," + json.dumps(reason))
-    write_text(path, "\n".join(lines) + "\n")
+        table.append((fam, seed, s.get("status", "not run"),
+                      *(_field(s.get(k)) for k in SPECIMEN_COLUMNS), reason))
+    _write_csv(path, table)
 
 
 def _mean_std(values: np.ndarray) -> str:

@@ -23,6 +23,10 @@ from ..errors import OptionsError, SolverError  # noqa: F401  (raised here, caug
 
 PREFIX = "ldpm_"
 
+# PETSc's error codes (petscerror.h) that mean the options named something this build lacks
+PETSC_INPUT_ERRORS = {86: "a type unknown to this PETSc build",
+                      92: "its factor package is missing from this PETSc build"}
+
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
 SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
@@ -174,6 +178,11 @@ class LinearSolver:
             self.ksp.solve(b, x)
         except PETSc.Error as exc:
             self._reset()
+            if exc.ierr in PETSC_INPUT_ERRORS:      # the options asked for what is not here
+                raise OptionsError(f"linear solver {self.description}: "
+                                   f"{PETSC_INPUT_ERRORS[exc.ierr]} (PETSc error {exc.ierr}; "
+                                   "-ldpm_pc_factor_mat_solver_type mumps, umfpack, "
+                                   "petsc ...)") from None
             raise SolverError(f"linear solve failed ({self.description}): PETSc error "
                               f"{exc.ierr}; the system is probably singular (a body without "
                               "supports or facets)") from None
