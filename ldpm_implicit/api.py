@@ -45,13 +45,14 @@ class Result:
 
     def save(self, directory: str | Path, overwrite: bool = False) -> Path:
         """Write the files ``ldpm run`` writes into ``directory`` (created). A folder that
-        holds another run's files is refused unless ``overwrite`` (they are cleared first)."""
+        holds another run's or a generation's files is refused unless ``overwrite`` (they
+        are cleared first)."""
         from .io.files import output_dir
         from .io.run_dir import LOCK_FILE, claim_folder
 
         directory = output_dir(directory)
         if directory.resolve() != self.directory.resolve():
-            with claim_folder(directory, overwrite, "save"):
+            with claim_folder(directory, overwrite, "save", whole_run=True):
                 shutil.copytree(self.directory, directory, dirs_exist_ok=True,
                                 ignore=shutil.ignore_patterns(LOCK_FILE))
         return directory

@@ -4,16 +4,32 @@ interrupted (resumable with ``--resume``)."""
 
 from __future__ import annotations
 
-import argparse
-import math
-import shlex
 import signal
 import sys
 import threading
-from pathlib import Path
+
+
+def _stop_while_loading(signum, frame):
+    """SIGINT/SIGTERM while the command's own modules load (before main): exit 4 at once,
+    not a traceback from an import."""
+    print("ldpm: interrupted", file=sys.stderr)
+    raise SystemExit(4)
+
+
+# only as the program itself (``ldpm``, ``python -m ldpm_implicit.cli``), never when imported
+# by another program, and not in a study's worker (it starts with the signals ignored)
+if (__name__ == "__main__" or sys.argv[0].rsplit("/", 1)[-1] == "ldpm") and (
+        signal.getsignal(signal.SIGINT) is signal.default_int_handler):
+    for _s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(_s, _stop_while_loading)
+
+import argparse  # noqa: E402  (after the handlers: a signal from the first instruction on)
+import math  # noqa: E402
+import shlex  # noqa: E402
+from pathlib import Path  # noqa: E402
 
 # light on purpose: main() takes SIGTERM before numpy and PETSc are loaded (by the commands)
-from .errors import CaseError, OptionsError, SolverError
+from .errors import CaseError, OptionsError, SolverError  # noqa: E402
 
 
 def _summary_line(case_name: str, summary: dict, out: Path) -> str:
@@ -288,7 +304,10 @@ def _stop(signum, frame):
     raise KeyboardInterrupt
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None, exiting: bool = False) -> int:
+    """``ldpm ARGS``: the exit code (README). ``exiting``: the process ends right after (the
+    console entry): a signal after a stop is then ignored, not a traceback at exit (MPI's
+    singleton launcher forwards the batch system's SIGTERM as a second signal)."""
     main_thread = threading.current_thread() is threading.main_thread()
     _signals_taken.clear()
     previous = ({s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -302,7 +321,16 @@ def main(argv: list[str] | None = None) -> int:
         return 4
     finally:
         for s, h in previous.items():
+            if exiting and _signals_taken:
+                h = signal.SIG_IGN
+            elif h is _stop_while_loading:      # the module's own: Python's again
+                h = signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL
             signal.signal(s, h)
+
+
+def entry() -> int:
+    """The ``ldpm`` console command."""
+    return main(exiting=True)
 
 
 def _command(args: argparse.Namespace) -> int:
@@ -325,4 +353,4 @@ def _command(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(entry())

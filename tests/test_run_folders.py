@@ -127,6 +127,30 @@ def test_result_save_refuses_another_run_s_folder_unless_overwrite(tmp_path):
     (tmp_path / "afile").write_text("x")
     with pytest.raises(CaseError, match="is a file"):
         a.save(tmp_path / "afile")
+    assert main(["generate", str(tmp_path / "a" / "case.toml"), "-o", str(tmp_path / "g"),
+                 "-q"]) == 0
+    with pytest.raises(CaseError, match=r"holds a run's files \(summary.json, particles.csv"):
+        a.save(tmp_path / "g")                          # a generation's folder
+
+
+def test_a_failing_write_names_its_file(tmp_path, capsys):
+    """A file-size limit (``ulimit -f``; a full disk alike) once gave 'ldpm: error: : File
+    too large'. Set in this process (MPI's start-up needs large files: not under a limit)."""
+    import resource
+
+    from ldpm_implicit.pipeline import mpi_rank
+
+    mpi_rank()              # MPI started before the limit
+    (tmp_path / "c.toml").write_text(TENSION)
+    old = resource.getrlimit(resource.RLIMIT_FSIZE)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (60_000, old[1]))
+    try:
+        code = main(["run", str(tmp_path / "c.toml"), "-o", str(tmp_path / "o"), "-q"])
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, old)
+    assert code == 2
+    line = _one_line(capsys)
+    assert f"{tmp_path / 'o'}/" in line and "File too large" in line, line
 
 
 def test_generate_into_a_run_s_folder_is_refused(tmp_path, capsys):

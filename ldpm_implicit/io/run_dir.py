@@ -85,12 +85,17 @@ def run_files_in(path: Path) -> list[str]:
     return found
 
 
-def claim_folder(path: Path, overwrite: bool, what: str) -> FolderLock:
+def claim_folder(path: Path, overwrite: bool, what: str, whole_run: bool = False
+                 ) -> FolderLock:
     """A folder for a writer other than a run (generate, tessellate, Result.save): locked
-    and refused when it holds a run's files, unless ``overwrite`` (then they are cleared).
-    Returns the lock (a context manager)."""
+    and refused when it holds a run's files (``whole_run``, for a copy of a whole run: a
+    generation's too), unless ``overwrite`` (then they are cleared). Returns the lock (a
+    context manager)."""
     lock = FolderLock(path, what).acquire()
     found = run_files_in(path)
+    if whole_run:
+        found += [n for n in ("summary.json", "particles.csv")
+                  if (path / n).exists() and n not in found]
     if found and not overwrite:
         lock.release()
         raise CaseError(f"{path}: holds a run's files ({', '.join(found)}); --overwrite "

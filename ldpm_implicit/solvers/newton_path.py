@@ -229,10 +229,16 @@ class NewtonScheme(PeakMixin):
                       and self.accuracy_cuts < RESIDUAL_CUTS and not relaxing)
         unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
         self.last_explicit_error = explicit_error
-        if result.converged and not too_many and not too_coarse:
+        # a stalled dissipation step whose best iterate unloads (load and platen displacement
+        # both fall): the start of a wrong branch, not a step; a shorter one is tried
+        drifts = (result.converged and result.loose and ctrl.startswith("dissipation")
+                  and result.lam < self.lam
+                  and float(f_hat @ result.q) < float(f_hat @ self.q))
+        if result.converged and not too_many and not too_coarse and not drifts:
             return _Accepted(result, ctrl, explicit_error, damage, unhelpful)
         reason = result.reason if not result.converged else (
             f"{new_cracks:.0f} points started to soften in one step" if too_many else
+            "stalled on elastic unloading" if drifts else
             f"softening within the step left a residual of {explicit_error:.1%}")
         self.failures.append((self.step + 1,
                               f"{ctrl}: {reason} (step {tau.get(ctrl, 0.0):.3g})"))
@@ -259,6 +265,16 @@ class NewtonScheme(PeakMixin):
                                                      "platen displacement (a jump)"))
                 self.viscosity, self.relaxed_steps = settings.relaxation_viscosity, 0
                 tau[ctrl] *= 2.0 ** self.cuts
+                self.cuts = self.accuracy_cuts = 0
+                return None
+            if ctrl == "dissipation" and self.track.passed_before:
+                # the exact dissipation stalls where the secant form (its own linearised
+                # rate) still steps: it takes over, from its first step length
+                self.failures.append((self.step + 1, "dissipation: gave up; "
+                                                     "dissipation_secant from here"))
+                self.control = "dissipation_secant"
+                self.first["dissipation_secant"] = tau["dissipation_secant"] = (
+                    DISSIPATION_FIRST * self.max_secant)
                 self.cuts = self.accuracy_cuts = 0
                 return None
             raise SchemeStop(f"step {self.step + 1}: {ctrl} failed {self.cuts} times in a "
