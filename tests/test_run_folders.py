@@ -51,11 +51,12 @@ def test_two_runs_of_other_seeds_into_one_folder_never_mix(tmp_path):
     time.sleep(0.3)
     second = subprocess.run(LDPM + ["run", str(tmp_path / "s2.toml"), "-o", str(out), "-q"],
                             capture_output=True, text=True, timeout=120)
-    first.communicate(timeout=120)
+    first_err = first.communicate(timeout=120)[1]
     assert sorted([first.returncode, second.returncode]) == [0, 2]
-    loser = second if second.returncode == 2 else first
-    assert "Traceback" not in loser.stderr
-    assert "writing into this folder" in loser.stderr or "holds the results" in loser.stderr
+    # either may win: the lock is taken once the modules are loaded
+    err = second.stderr if second.returncode == 2 else first_err
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    assert "writing into this folder" in err or "holds the results" in err
     s = json.loads((out / "summary.json").read_text())
     rows = (out / "curve.csv").read_text().splitlines()
     assert s["status"] == "finished" and len(rows) == s["steps"] + 2   # header, step 0
