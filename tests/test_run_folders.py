@@ -259,3 +259,19 @@ def test_a_factor_package_missing_from_petsc_is_named_as_missing(tmp_path, capsy
                  "--petsc-options", "-ldpm_pc_type lu -ldpm_pc_factor_mat_solver_type "
                  "nosuchpackage"]) == 2
     assert "factor package is missing from this PETSc build" in _one_line(capsys)
+
+
+def test_a_folder_that_cannot_be_locked_is_written_with_a_warning(tmp_path, capsys,
+                                                                  monkeypatch):
+    """A file system without flock (some NFS mounts: ENOLCK) is not taken for a second run."""
+    import errno
+    import fcntl
+
+    def no_locks(*args):
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr(fcntl, "flock", no_locks)
+    with FolderLock(tmp_path, "run"):
+        pass
+    err = capsys.readouterr().err
+    assert "cannot be locked (No locks available)" in err and err.count("\n") == 1

@@ -14,6 +14,7 @@ import fcntl
 import os
 import pickle
 import shutil
+import sys
 from pathlib import Path
 
 from ..errors import CaseError
@@ -44,7 +45,12 @@ class FolderLock:
         fh = open(self.path / LOCK_FILE, "a+")
         try:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
+        except OSError as exc:
+            if not isinstance(exc, BlockingIOError):     # a file system without locks
+                print(f"ldpm: warning: {self.path}: cannot be locked ({exc.strerror}); "
+                      "nothing stops a second run from writing into it", file=sys.stderr)
+                self._fh = fh
+                return self
             fh.seek(0)
             holder = fh.read().strip() or "another ldpm process"
             fh.close()
