@@ -23,8 +23,11 @@ Each returns the load-factor correction for the iterative correction dq_r (from 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+
+from .static import solve_free
 
 # the path-following controls (the Newton scheme serves all, IMPL-EX the linear two)
 CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
@@ -155,3 +158,30 @@ class ArcLength:
         ref = Dq if np.any(Dq) else (self.previous if self.previous is not None else dq_f)
         cos = [float((w + r * dq_f) @ ref) for r in roots]
         return float(roots[int(np.argmax(cos))])
+
+
+def constraint_for(control: str, tau: float, f_hat, gauge, q, lam: float, psi: float, prev,
+                   free, blind_ratio: float, system, predictor_D=None):
+    """The constraint of ``control`` for a step of length ``tau`` from (q, lam); a dissipation
+    control that cannot see the dissipation yet (blind) is a StepFailure."""
+    fh = f_hat[free]
+    if control == "displacement":
+        return displacement_control(fh, tau)
+    if control == "indirect":
+        return indirect_control(gauge[free], tau)
+    if control in ("dissipation", "dissipation_secant"):
+        # blind while (almost) nothing dissipates: the dissipation rate per unit load
+        # against the work rate (or, secant form: tangent and secant compliance alike)
+        dq_f = solve_free(system, fh)
+        work_rate = abs(lam * float(fh @ dq_f))
+        if control == "dissipation":
+            c = ExactDissipation(system, tau, SimpleNamespace(tangent=predictor_D))
+            rate = abs(float(c.h_q @ dq_f))
+        else:
+            c = dissipation_control(fh, q[free], lam, tau)
+            rate = abs(float(c.h_q @ dq_f) + c.h_l)
+            work_rate = 0.5 * (work_rate + abs(float(fh @ q[free])))
+        if rate <= blind_ratio * work_rate:
+            raise StepFailure("dissipation: blind (no dissipation yet)")
+        return c
+    return ArcLength(tau, psi, float(fh @ fh), prev)

@@ -25,20 +25,11 @@ and keeps every converged step.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from types import SimpleNamespace
 
 import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_damage
-from .controls import (
-    CONTROLS,
-    ArcLength,
-    ExactDissipation,
-    StepFailure,
-    displacement_control,
-    dissipation_control,
-    indirect_control,
-)
+from .controls import CONTROLS, StepFailure, constraint_for, displacement_control
 from .energy import Energy, account, elastic_energy
 from .newton import linearly_implicit_step, newton_step
 from .newton_settings import (
@@ -176,14 +167,14 @@ class NewtonScheme(PeakMixin):
             ctrl, constraint = "relaxation", displacement_control(f_hat[free], 0.0)
         else:
             try:
-                constraint = _constraint(ctrl, tau[ctrl], f_hat, self.gauge, q, lam, self.psi,
-                                         self.prev_increment, free, settings.blind_ratio,
-                                         system, self.predictor_D)
+                constraint = constraint_for(ctrl, tau[ctrl], f_hat, self.gauge, q, lam,
+                                            self.psi, self.prev_increment, free,
+                                            settings.blind_ratio, system, self.predictor_D)
             except StepFailure:
                 ctrl = "displacement"      # dissipation still blind: a displacement step
-                constraint = _constraint(ctrl, tau[ctrl], f_hat, self.gauge, q, lam, self.psi,
-                                         self.prev_increment, free, settings.blind_ratio,
-                                         system)
+                constraint = constraint_for(ctrl, tau[ctrl], f_hat, self.gauge, q, lam,
+                                            self.psi, self.prev_increment, free,
+                                            settings.blind_ratio, system)
         crossing, self.out_of_balance_step = self.out_of_balance_step, False
         if self.explicit:
             growth = self.growth
@@ -403,31 +394,6 @@ class NewtonScheme(PeakMixin):
     def result(self, stop: str, complete: bool, wall: float) -> PathResult:
         return PathResult(self.records, stop, self.failures, self.iterations,
                           self.factorizations, wall, self.q, self.loose_steps, complete)
-
-
-def _constraint(control, tau, f_hat, gauge, q, lam, psi, prev, free, blind_ratio, system,
-                predictor_D=None):
-    fh = f_hat[free]
-    if control == "displacement":
-        return displacement_control(fh, tau)
-    if control == "indirect":
-        return indirect_control(gauge[free], tau)
-    if control in ("dissipation", "dissipation_secant"):
-        # blind while (almost) nothing dissipates: the dissipation rate per unit load
-        # against the work rate (or, secant form: tangent and secant compliance alike)
-        dq_f = solve_free(system, fh)
-        work_rate = abs(lam * float(fh @ dq_f))
-        if control == "dissipation":
-            c = ExactDissipation(system, tau, SimpleNamespace(tangent=predictor_D))
-            rate = abs(float(c.h_q @ dq_f))
-        else:
-            c = dissipation_control(fh, q[free], lam, tau)
-            rate = abs(float(c.h_q @ dq_f) + c.h_l)
-            work_rate = 0.5 * (work_rate + abs(float(fh @ q[free])))
-        if rate <= blind_ratio * work_rate:
-            raise StepFailure("dissipation: blind (no dissipation yet)")
-        return c
-    return ArcLength(tau, psi, float(fh @ fh), prev)
 
 
 def _held_history(state, growth, ratio: float):
