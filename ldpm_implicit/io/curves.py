@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .files import write_text, write_with
+from .files import write_with
 
 # the scene's three measures (these: the uniaxial scene's, scenes/uniaxial.py), then the
 # columns every run writes
@@ -63,9 +63,9 @@ def format_row(r) -> str:
             f"{r[13]:.8g}\n")
 
 
-def write_curve(path: str | Path, rows, columns: tuple[str, ...] = CURVE_COLUMNS) -> None:
-    """curve.csv: one header row, then the rows (plain CSV; the meanings: curve.json)."""
-    write_text(path, ",".join(columns) + "\n" + "".join(format_row(r) for r in rows))
+def curve_text(rows, columns: tuple[str, ...] = CURVE_COLUMNS) -> str:
+    """curve.csv's text: one header row, then the rows (plain CSV; the meanings: curve.json)."""
+    return ",".join(columns) + "\n" + "".join(map(format_row, rows))
 
 
 def column_docs(scene_docs: dict[str, str], columns: tuple[str, ...]) -> dict[str, str]:

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 from ..errors import CaseError
-from .curves import CURVE_COLUMNS, format_row
+from .curves import CURVE_COLUMNS, curve_text, format_row
 from .files import json_text, output_dir, read_json, write_json, write_text, write_with
 
 CHECKPOINT = "checkpoint.pkl"
@@ -202,22 +202,18 @@ class RunDir:
         (their exact text) and rewritten from it when missing or damaged; returns the names
         of the files rewritten."""
         ck = self.checkpoint
-        header = ",".join(columns) + "\n"
-        rewritten = damaged_outputs(self.path, ck, header)
+        texts = {"curve.csv": curve_text(ck["rows"], columns),
+                 "summary.json": json_text(ck["summary"])}
+        rewritten = damaged_outputs(self.path, ck, columns)
         for name in rewritten:
-            write_text(self.path / name, header + _rows_text(ck) if name == "curve.csv"
-                       else json_text(ck["summary"]))
+            write_text(self.path / name, texts[name])
         return rewritten
 
 
-def _rows_text(ck: dict) -> str:
-    return "".join(map(format_row, ck["rows"]))
-
-
-def damaged_outputs(path: Path, ck: dict | None = None, header: str | None = None
-                    ) -> list[str]:
+def damaged_outputs(path: Path, ck: dict | None = None,
+                    columns: tuple[str, ...] | None = None) -> list[str]:
     """Which of a finished run's curve.csv and summary.json differ from its checkpoint (a
-    row missing or changed, a file deleted or cut; the header line too when ``header`` is
+    row missing or changed, a file deleted or cut; the header too when ``columns`` are
     given); [] when whole or when ``path`` has no readable finished checkpoint (``ck``: the
     checkpoint, when already read)."""
     if ck is None:
@@ -229,10 +225,11 @@ def damaged_outputs(path: Path, ck: dict | None = None, header: str | None = Non
         if not (isinstance(ck, dict) and ck.get("status") == "finished"
                 and CHECKPOINT_KEYS["finished"] <= ck.keys()):
             return []
+    want_head, _, want_body = curve_text(ck["rows"], columns or ()).partition("\n")
     damaged = []
     try:
-        first, _, body = (path / "curve.csv").read_text().partition("\n")
-        if body != _rows_text(ck) or header not in (None, first + "\n"):
+        head, _, body = (path / "curve.csv").read_text().partition("\n")
+        if body != want_body or (columns is not None and head != want_head):
             damaged.append("curve.csv")
     except (OSError, UnicodeDecodeError):
         damaged.append("curve.csv")
@@ -242,6 +239,8 @@ def damaged_outputs(path: Path, ck: dict | None = None, header: str | None = Non
     except (OSError, UnicodeDecodeError):
         damaged.append("summary.json")
     return damaged
+
+
 def clear_run_files(path: Path) -> None:
     """Remove a previous run's files and series (not the generation's particles)."""
     for name in RUN_FILES:
@@ -266,8 +265,7 @@ class CurveWriter:
         self.path = path
         self.rows = list(rows)
         self._fh = self._named(open, path, "w")
-        text = ",".join(columns) + "\n" + "".join(format_row(r) for r in self.rows)
-        self._named(self._write, text)      # plain CSV: meanings in curve.json
+        self._named(self._write, curve_text(self.rows, columns))   # meanings: curve.json
 
     def append(self, row: tuple) -> None:
         self.rows.append(row)
