@@ -7,6 +7,7 @@ from __future__ import annotations
 import signal
 import sys
 import threading
+import warnings
 
 
 def _stop_while_loading(signum, frame):
@@ -29,7 +30,7 @@ import shlex  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 # light on purpose: main() takes SIGTERM before numpy and PETSc are loaded (by the commands)
-from .errors import CaseError, OptionsError, SolverError  # noqa: E402
+from .errors import CaseError, LdpmWarning, OptionsError, SolverError  # noqa: E402
 
 
 def _summary_line(case_name: str, summary: dict, out: Path) -> str:
@@ -312,6 +313,8 @@ def main(argv: list[str] | None = None, exiting: bool = False) -> int:
     _signals_taken.clear()
     previous = ({s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
                 if main_thread else {})
+    show = warnings.showwarning
+    warnings.showwarning = _warning_line(show)
     try:
         return _command(build_parser().parse_args(argv))
     except BaseException as exc:     # from the first instruction on, also while importing
@@ -320,12 +323,23 @@ def main(argv: list[str] | None = None, exiting: bool = False) -> int:
         print("ldpm: interrupted", file=sys.stderr)
         return 4
     finally:
+        warnings.showwarning = show
         for s, h in previous.items():
             if exiting and _signals_taken:
                 h = signal.SIG_IGN
             elif h is _stop_while_loading:      # the module's own: Python's again
                 h = signal.default_int_handler if s == signal.SIGINT else signal.SIG_DFL
             signal.signal(s, h)
+
+
+def _warning_line(show):
+    """ldpm's notes (LdpmWarning) as one line on stderr; other warnings as Python shows them."""
+    def line(message, category, filename, lineno, file=None, text=None):
+        if issubclass(category, LdpmWarning):
+            print(f"ldpm: warning: {message}", file=sys.stderr)
+        else:
+            show(message, category, filename, lineno, file, text)
+    return line
 
 
 def entry() -> int:

@@ -2,6 +2,8 @@
 OptionsError: one line, exit 2) and a failed solve (SolverError: exit 3). Kept free of
 heavy imports: the CLI imports this before it takes its signals' handlers."""
 
+import warnings
+
 
 class CaseError(ValueError):
     """Invalid input: the message names the field and the allowed range."""
@@ -15,6 +17,15 @@ class SolverError(RuntimeError):
 class OptionsError(SolverError):
     """A PETSc option that names no known KSP/PC type, or that nothing reads: the user's
     input (the CLI: one line, exit code 2)."""
+
+
+class LdpmWarning(UserWarning):
+    """A note on a run the API does not print (a finished run's files rewritten from its
+    checkpoint, a folder that cannot be locked); ``ldpm`` prints each as one line."""
+
+
+# each note said every time (the default shows one a source line, once per process)
+warnings.filterwarnings("always", category=LdpmWarning)
 
 
 def registered(registry: dict, key: str, field: str):

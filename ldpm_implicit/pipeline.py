@@ -6,14 +6,14 @@ an interrupted run keeps every accepted step and can be resumed."""
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .config import Case
-from .errors import CaseError
+from .errors import CaseError, LdpmWarning
 from .io.curves import curve_columns
 from .io.files import write_json
 from .io.run_dir import RunDir, cached_summary
@@ -185,8 +185,8 @@ def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool
         columns = curve_columns(scene_for(case.require_loading().kind).columns)
         rewritten = rd.restore_finished(columns)
         if rewritten:
-            print(f"ldpm: {rd.path}: {', '.join(rewritten)} missing or damaged, rewritten "
-                  "from the finished run's checkpoint", file=sys.stderr)
+            warnings.warn(f"{rd.path}: {', '.join(rewritten)} missing or damaged, rewritten "
+                          "from the finished run's checkpoint", LdpmWarning, stacklevel=2)
         return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
     # MPI: rank 0 writes; the others generate the same specimen (one seed, one stream)
     meso, gen = mesostructure(case, rd.path if rank == 0 else None, progress and rank == 0,

@@ -15,7 +15,7 @@ from test_robustness import LDPM, SMALL
 
 from ldpm_implicit import Case
 from ldpm_implicit.cli import main
-from ldpm_implicit.errors import CaseError
+from ldpm_implicit.errors import CaseError, LdpmWarning
 from ldpm_implicit.io.run_dir import CHECKPOINT, FolderLock
 
 TENSION = SMALL.format(width=30.0)
@@ -97,7 +97,7 @@ def test_resume_of_a_damaged_finished_run_rewrites_it_from_its_checkpoint(tmp_pa
     assert main(["run", str(tmp_path / "case.toml"), "-o", str(out), "-q", "--resume"]) == 0
     err = capsys.readouterr().err
     assert ("curve.csv" if damage.startswith("curve") else "summary.json") in err
-    assert "rewritten" in err
+    assert "rewritten" in err and err.startswith("ldpm: warning: ") and err.count("\n") == 1
     assert (out / "curve.csv").read_bytes() == curve
     assert (out / "summary.json").read_bytes() == summary
 
@@ -271,7 +271,7 @@ def test_a_folder_that_cannot_be_locked_is_written_with_a_warning(tmp_path, caps
         raise OSError(errno.ENOLCK, "No locks available")
 
     monkeypatch.setattr(fcntl, "flock", no_locks)
-    with FolderLock(tmp_path, "run"):
-        pass
-    err = capsys.readouterr().err
-    assert "cannot be locked (No locks available)" in err and err.count("\n") == 1
+    with pytest.warns(LdpmWarning, match=r"cannot be locked \(No locks available\)"):
+        with FolderLock(tmp_path, "run"):
+            pass
+    assert capsys.readouterr().err == ""          # the API prints nothing

@@ -14,10 +14,10 @@ import fcntl
 import os
 import pickle
 import shutil
-import sys
+import warnings
 from pathlib import Path
 
-from ..errors import CaseError
+from ..errors import CaseError, LdpmWarning
 from .curves import CURVE_COLUMNS, curve_text, format_row
 from .files import json_text, output_dir, read_json, write_json, write_text, write_with
 
@@ -47,8 +47,9 @@ class FolderLock:
             fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError as exc:
             if not isinstance(exc, BlockingIOError):     # a file system without locks
-                print(f"ldpm: warning: {self.path}: cannot be locked ({exc.strerror}); "
-                      "nothing stops a second run from writing into it", file=sys.stderr)
+                warnings.warn(f"{self.path}: cannot be locked ({exc.strerror}); nothing "
+                              "stops a second run from writing into it", LdpmWarning,
+                              stacklevel=2)
                 self._fh = fh
                 return self
             fh.seek(0)
