@@ -129,11 +129,7 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
 def _run_one(job) -> tuple[str, int, str, dict]:
     """One specimen in a worker, isolated: any failure is its result, never the study's end."""
     fam, seed, d = job
-    return _run_specimen(fam, seed, d, time.perf_counter())
-
-
-def _run_specimen(fam: str, seed: int, d: Path, t0: float) -> tuple[str, int, str, dict]:
-    """_run_one's specimen (any failure its result)."""
+    t0 = time.perf_counter()
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint
