@@ -220,10 +220,11 @@ class NewtonScheme(PeakMixin):
                       and self.accuracy_cuts < RESIDUAL_CUTS and not relaxing)
         unhelpful = explicit_error > settings.explicit_tolerance and not too_coarse
         self.last_explicit_error = explicit_error
-        # a stalled dissipation step whose best iterate unloads (load and platen displacement
-        # both fall): the start of a wrong branch, not a step; a shorter one is tried
+        # past the peak, a stalled dissipation step whose best iterate unloads (load and platen
+        # displacement both fall): the start of a wrong branch, not a step; a shorter one is
+        # tried (before the peak such a step may be the snap-back itself)
         drifts = (result.converged and result.loose and ctrl.startswith("dissipation")
-                  and result.lam < self.lam
+                  and self.track.passed_before and result.lam < self.lam
                   and float(f_hat @ result.q) < float(f_hat @ self.q))
         if result.converged and not too_many and not too_coarse and not drifts:
             return _Accepted(result, ctrl, explicit_error, damage, unhelpful)
