@@ -235,7 +235,8 @@ def cmd_facet_path(args: argparse.Namespace) -> int:
 def cmd_study(args: argparse.Namespace) -> int:
     from .studies import study
 
-    res = study(args.study, args.output, progress=not args.quiet)
+    res = study(args.study, args.output, progress=not args.quiet,
+                scheduler=args.scheduler, scheduler_file=args.scheduler_file)
     print(f"study: {res.ran} specimens run, {res.skipped} already done, "
           f"{len(res.failed)} failed -> {args.output}")
     return 0 if not res.failed else 3
@@ -274,6 +275,13 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("study", help="study file (TOML)")
     st.add_argument("-o", "--output", required=True, help="output directory")
     st.add_argument("-q", "--quiet", action="store_true", help="no progress")
+    where = st.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run the specimens on this Dask scheduler's workers (default: "
+                            "this machine's cores)")
+    where.add_argument("--scheduler-file", metavar="FILE",
+                       help="the Dask scheduler named in this file (dask-scheduler "
+                            "--scheduler-file FILE)")
     st.set_defaults(func=cmd_study)
     f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
     f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,9 +22,9 @@ import numpy as np
 from .api import read_table, run
 from .config import Case
 from .errors import CaseError
-from .io.files import output_dir, read_json, write_json, write_text
+from .io.files import output_dir, read_json, write_bytes, write_json, write_text
 from .io.progress import Progress
-from .io.run_dir import CHECKPOINT, FolderLock, damaged_outputs
+from .io.run_dir import CHECKPOINT, LOCK_FILE, FolderLock, clear_run_files, damaged_outputs
 from .io.study_outputs import is_done, read_curve_safe, write_study_outputs
 from .study_engine import RETRIES, WorkerDied, run_jobs, stop_asked
 from .tomltable import Table, load_toml
@@ -126,21 +127,23 @@ def specimen_cases(study: Study, out: Path) -> list[tuple[str, int, Path]]:
     return jobs
 
 
-def _run_one(job) -> tuple[str, int, str, dict]:
-    """One specimen in a worker, isolated: any failure is its result, never the study's end."""
-    fam, seed, d = job
-    t0 = time.perf_counter()
+def _run_in(d: Path) -> tuple[str, dict, bool]:
+    """The specimen of folder ``d``, isolated: any failure is its result, never the study's
+    end. Returns its status line, summary, and whether it resumed (else its folder's earlier
+    run files were replaced)."""
+    resumed = False
     try:
         case = Case.load(d / "case.toml")
         # a specimen stopped or killed mid-run continues from its checkpoint
         # (or a finished one whose outputs were damaged: rewritten from its checkpoint)
-        resumable = (d / CHECKPOINT).exists() and (read_json(d / "summary.json") or {}
-                                                   ).get("status") != "failed"
+        resumed = (d / CHECKPOINT).exists() and (read_json(d / "summary.json") or {}
+                                                 ).get("status") != "failed"
         try:
-            res = run(case, d, resume=resumable, overwrite=not resumable)
+            res = run(case, d, resume=resumed, overwrite=not resumed)
         except CaseError:
-            if not resumable:
+            if not resumed:
                 raise
+            resumed = False
             res = run(case, d, overwrite=True)        # a checkpoint of other inputs
         s = res.summary
         status = "ok" if s.get("status") == "finished" else \
@@ -150,31 +153,92 @@ def _run_one(job) -> tuple[str, int, str, dict]:
             raise KeyboardInterrupt from exc     # the study's stop, not the specimen's failure
         status = f"failed: {type(exc).__name__}: {exc}"
         s = _mark_failed(d, status)
+    return status, s, resumed
+
+
+def _run_one(job) -> tuple[str, int, str, dict]:
+    """One specimen in a local worker, in its own folder of the study."""
+    fam, seed, d = job
+    t0 = time.perf_counter()
+    status, s, _ = _run_in(d)
     return fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}
 
 
-def run_study(path: str | Path, out: str | Path, progress: bool = False) -> dict:
+def _files(d: Path, series: bool) -> dict[str, bytes]:
+    """A specimen folder's files by relative path (its lock aside; ``series``: with the
+    ParaView series)."""
+    return {p.relative_to(d).as_posix(): p.read_bytes() for p in sorted(d.rglob("*"))
+            if p.is_file() and p.name != LOCK_FILE
+            and (series or p.relative_to(d).parts[0] != "series")}
+
+
+def _run_shipped(job) -> tuple[tuple[str, int, str, dict], dict[str, bytes], bool]:
+    """One specimen on a cluster's worker, which need not see the study's folder: its files
+    (the series aside: a run never reads them) come in the job, it runs in a temporary
+    folder there, and every file it made goes back to the client with its result."""
+    fam, seed, files = job
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="ldpm_specimen_") as tmp:
+        d = Path(tmp)
+        for rel, data in files.items():
+            (d / rel).parent.mkdir(parents=True, exist_ok=True)
+            (d / rel).write_bytes(data)
+        status, s, resumed = _run_in(d)
+        made = _files(d, series=True)
+    return (fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}), made, resumed
+
+
+def _write_back(d: Path, files: dict[str, bytes], resumed: bool) -> None:
+    """A shipped specimen's files into its folder of the study: an earlier run's files
+    removed first unless the specimen resumed it."""
+    with FolderLock(d, "specimen"):
+        if not resumed:
+            clear_run_files(d)
+        for rel, data in files.items():
+            write_bytes(d / rel, data)
+
+
+def run_study(path: str | Path, out: str | Path, progress: bool = False,
+              scheduler: str | None = None, scheduler_file: str | None = None) -> dict:
     """Run (or resume) the study; returns {"ran": n, "skipped": n, "failed": [...]}, where
     ``failed`` lists every specimen whose summary says failed, of this run or an earlier one.
     A specimen is done when its summary says it finished (or failed with a reason); a
     damaged, partial or interrupted one is run again. A specimen whose worker dies is run
-    again once, then marked failed (study_engine.py)."""
+    again once, then marked failed (study_engine.py). With ``scheduler`` (tcp://HOST:PORT)
+    or ``scheduler_file``, the specimens run on that Dask cluster (dask_engine.py) and this
+    process writes every file."""
     study = read_study(path)
+    if scheduler is not None and scheduler_file is not None:
+        raise CaseError("--scheduler and --scheduler-file: give one of them")
     out = output_dir(out)
     with FolderLock(out, "study"):      # one study per folder (its specimens are locked too)
-        return _run_study(study, out, progress)
+        client = None
+        if scheduler is not None or scheduler_file is not None:
+            from .dask_engine import connect
+            client = connect(scheduler, scheduler_file)
+        try:
+            return _run_study(study, out, progress, client)
+        finally:
+            if client is not None:
+                client.close()
 
 
-def _run_study(study: Study, out: Path, progress: bool) -> dict:
+def _run_study(study: Study, out: Path, progress: bool, client) -> dict:
     jobs = specimen_cases(study, out)
     todo = [j for j in jobs if not _done(j[2])]
-    bar = Progress(f"study {study.name}", total=len(todo), unit="specimen", enabled=progress)
+    where = "" if client is None else f" on {client.scheduler.address}"
+    bar = Progress(f"study {study.name}{where}", total=len(todo), unit="specimen",
+                   enabled=progress)
+    folder = {(fam, seed): d for fam, seed, d in jobs}
 
     def report(job, result) -> None:
+        fam, seed = job[0], job[1]
         if isinstance(result, WorkerDied):
-            fam, seed, d = job
-            status = f"failed: {result}, {RETRIES + 1} times"
-            result = fam, seed, status, _mark_failed(d, status)
+            status = f"failed: {result}" if client else f"failed: {result}, {RETRIES + 1} times"
+            result = fam, seed, status, _mark_failed(folder[fam, seed], status)
+        elif client is not None and isinstance(result[1], dict):    # a shipped specimen
+            result, files, resumed = result
+            _write_back(folder[fam, seed], files, resumed)
         fam, seed, status, s = result
         peak = s.get("peak_stress")
         bar.line(f"{fam} seed {seed}: {status}; peak "
@@ -190,8 +254,12 @@ def _run_study(study: Study, out: Path, progress: bool) -> dict:
         return job[0], job[1], "interrupted: the study stopped (resumable)", {}
 
     try:
-        if todo:
+        if todo and client is None:
             run_jobs(_run_one, todo, study.processes, report, on_retry, stopped)
+        elif todo:
+            from .dask_engine import run_jobs_dask
+            shipped = [(fam, seed, _files(d, series=False)) for fam, seed, d in todo]
+            run_jobs_dask(_run_shipped, shipped, client, report, stopped)
     finally:
         # Ctrl-C or SIGTERM too: each running specimen stopped at its next step with a
         # checkpoint (resumed by the next `ldpm study`), the queued ones not started
@@ -234,9 +302,11 @@ class StudyResult:
     directory: Path
 
 
-def study(path: str | Path, out: str | Path, progress: bool = False) -> StudyResult:
+def study(path: str | Path, out: str | Path, progress: bool = False, *,
+          scheduler: str | None = None, scheduler_file: str | None = None) -> StudyResult:
     """Families x seeds of a study file in parallel processes (resumable), with study.csv,
-    specimens.csv and the figures in ``out``."""
-    res = run_study(path, out, progress)
+    specimens.csv and the figures in ``out``; on a running Dask cluster with ``scheduler``
+    ("tcp://HOST:PORT") or ``scheduler_file`` (its workers need not see ``out``)."""
+    res = run_study(path, out, progress, scheduler, scheduler_file)
     table = read_table(Path(out) / "study.csv")
     return StudyResult(res["ran"], res["skipped"], res["failed"], table, Path(out))

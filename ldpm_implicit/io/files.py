@@ -34,6 +34,13 @@ def write_text(path: str | Path, text: str) -> None:
         tmp.write_text(text)
 
 
+def write_bytes(path: str | Path, data: bytes) -> None:
+    """``data`` into ``path`` atomically, its folder created."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with replacing(path) as tmp:
+        tmp.write_bytes(data)
+
+
 def finite(obj):
     """``obj`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
     if isinstance(obj, float) and not math.isfinite(obj):

@@ -1,0 +1,120 @@
+"""A study on a real Dask cluster (issue 34): a distributed.LocalCluster of two worker
+processes, no mock. Toy jobs first (fast, no PETSc), then a small study through the
+cluster against the local engine's table, and one whose worker is killed mid-specimen."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from engine_jobs import square_or_die
+from test_study_engine import _study
+
+from ldpm_implicit.dask_engine import _executing, run_jobs_dask
+from ldpm_implicit.studies import study
+from ldpm_implicit.study_engine import WorkerDied
+
+distributed = pytest.importorskip("distributed")
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=":0") as c:
+        yield c
+
+
+@pytest.fixture
+def client(cluster):
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as c:
+        c.wait_for_workers(2, timeout=60)
+        yield c
+
+
+def test_a_job_whose_worker_is_killed_runs_again_on_the_cluster(client, tmp_path):
+    got = {}
+    jobs = [(k, str(tmp_path / "m2") if k == 2 else None) for k in range(5)]
+    run_jobs_dask(square_or_die, jobs, client, lambda j, r: got.__setitem__(j[0], r))
+    assert got == {k: k * k for k in range(5)}
+    assert (tmp_path / "m2").exists()          # its first worker did die
+
+
+def test_a_job_that_kills_every_worker_is_reported_not_raised(client):
+    got = {}
+    run_jobs_dask(square_or_die, [(1, None), (2, "always"), (3, None)], client,
+                  lambda j, r: got.__setitem__(j[0], r))
+    assert got[1] == 1 and got[3] == 9
+    assert isinstance(got[2], WorkerDied) and "allowed-failures" in str(got[2])
+
+
+def _table(out: Path) -> list[dict]:
+    """study.csv and specimens.csv's rows without the wall-time column (a machine's)."""
+    rows = list(csv.DictReader((out / "study.csv").open()))
+    for r in csv.DictReader((out / "specimens.csv").open()):
+        r.pop("wall_time_s")
+        rows.append(r)
+    return rows
+
+
+@pytest.fixture(scope="module")
+def local_study(tmp_path_factory):
+    d = tmp_path_factory.mktemp("local")
+    spec = _study(d, "[1, 2, 3]")
+    study(spec, d / "o")
+    return spec, _table(d / "o")
+
+
+def test_a_study_on_the_cluster_writes_the_local_engines_table(local_study, cluster,
+                                                                 tmp_path):
+    spec, table = local_study
+    res = study(spec, tmp_path / "o", scheduler=cluster.scheduler_address)
+    assert (res.ran, res.skipped, res.failed) == (3, 0, [])
+    assert _table(tmp_path / "o") == table
+    # every file a run writes came back to the client (no shared folder needed)
+    for name in ("curve.csv", "summary.json", "checkpoint.pkl", "cracks.png", "facets.pvd"):
+        assert (tmp_path / "o" / "a" / "seed_2" / name).is_file(), name
+    assert list((tmp_path / "o" / "a" / "seed_2" / "series").glob("*.vtu"))
+    again = study(spec, tmp_path / "o", scheduler=cluster.scheduler_address)
+    assert (again.ran, again.skipped) == (0, 3)           # resumed: nothing to run
+
+
+def test_a_worker_killed_mid_study_leaves_the_table_unchanged(local_study, cluster,
+                                                              client, tmp_path):
+    spec, table = local_study
+    pids = client.run(os.getpid)
+    killed = []
+
+    def kill_a_busy_worker():
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60:
+            busy = [w for w, keys in client.run(_executing).items() if keys]
+            if busy:
+                time.sleep(0.5)                  # inside its specimen (PETSc started)
+                os.kill(pids[busy[0]], signal.SIGKILL)
+                killed.append(busy[0])
+                return
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_a_busy_worker)
+    killer.start()
+    res = study(spec, tmp_path / "o", scheduler=cluster.scheduler_address)
+    killer.join()
+    assert killed, "no worker was seen running a specimen"
+    assert (res.ran, res.failed) == (3, [])
+    assert _table(tmp_path / "o") == table
+
+
+def test_a_scheduler_that_is_not_there_is_a_one_line_error(tmp_path, capsys):
+    from ldpm_implicit.cli import main
+
+    spec = _study(tmp_path)
+    assert main(["study", str(spec), "-o", str(tmp_path / "o"),
+                 "--scheduler-file", str(tmp_path / "none.json")]) == 2
+    assert main(["study", str(spec), "-o", str(tmp_path / "o"), "--scheduler", "node1"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and "no such file" in err[0] and "tcp://HOST:PORT" in err[1]
