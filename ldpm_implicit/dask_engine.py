@@ -80,6 +80,20 @@ def _executing(dask_worker) -> list:
     return [k for k, ts in dask_worker.state.tasks.items() if ts.state == "executing"]
 
 
+def _suspicious(dask_scheduler, key) -> int:
+    ts = dask_scheduler.tasks.get(key)
+    return 0 if ts is None else ts.suspicious
+
+
+def _deaths(client, key) -> int:
+    """How many workers died while they held the task ``key`` (the scheduler's count: the
+    one running it and those it waited on)."""
+    try:
+        return int(client.run_on_scheduler(_suspicious, key=key))
+    except Exception:         # a scheduler without the count: nothing to say
+        return 0
+
+
 def _lost(exc: BaseException) -> WorkerDied:
     from distributed.scheduler import KilledWorker
 
@@ -91,11 +105,14 @@ def _lost(exc: BaseException) -> WorkerDied:
 
 def run_jobs_dask(fn: Callable, jobs: Sequence, client,
                   report: Callable[[object, object], None],
+                  on_retry: Callable[[object, str], None] | None = None,
                   stopped: Callable[[object], object] | None = None) -> None:
     """``fn(job)`` for every job on ``client``'s cluster, in order of submission;
     ``report(job, result)`` as each ends (``result``: fn's return, or a WorkerDied when the
-    cluster could not run it). On KeyboardInterrupt the jobs not reported are cancelled,
-    those started reported as ``stopped(job)``, and the KeyboardInterrupt goes on."""
+    cluster could not run it), after ``on_retry(job, reason)`` if a worker died while it
+    held the job (running it, or with it next in line). On KeyboardInterrupt the jobs not
+    reported are cancelled, those started reported as ``stopped(job)``, and the
+    KeyboardInterrupt goes on."""
     from distributed import as_completed
 
     futures = {client.submit(fn, job, pure=False): job for job in jobs}
@@ -107,6 +124,11 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
                 result = fut.result()
             except Exception as exc:      # fn isolates a job's own failures: this is the cluster's
                 result = _lost(exc)
+            else:
+                deaths = _deaths(client, fut.key)
+                if deaths and on_retry is not None:
+                    on_retry(job, f"a worker it was given to died ({deaths} "
+                                  f"time{'s' * (deaths > 1)}); the scheduler gave it to another")
             fut.release()
             report(job, result)
     except KeyboardInterrupt:

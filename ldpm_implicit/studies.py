@@ -248,7 +248,7 @@ def _run_study(study: Study, out: Path, progress: bool, client) -> dict:
         bar.update()
 
     def on_retry(job, reason: str) -> None:
-        bar.line(f"{job[0]} seed {job[1]}: {reason}; running it again")
+        bar.line(f"{job[0]} seed {job[1]}: {reason}" + ("" if client else "; running it again"))
 
     def stopped(job):
         return job[0], job[1], "interrupted: the study stopped (resumable)", {}
@@ -259,7 +259,7 @@ def _run_study(study: Study, out: Path, progress: bool, client) -> dict:
         elif todo:
             from .dask_engine import run_jobs_dask
             shipped = [(fam, seed, _files(d, series=False)) for fam, seed, d in todo]
-            run_jobs_dask(_run_shipped, shipped, client, report, stopped)
+            run_jobs_dask(_run_shipped, shipped, client, report, on_retry, stopped)
     finally:
         # Ctrl-C or SIGTERM too: each running specimen stopped at its next step with a
         # checkpoint (resumed by the next `ldpm study`), the queued ones not started

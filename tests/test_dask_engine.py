@@ -37,11 +37,15 @@ def client(cluster):
 
 
 def test_a_job_whose_worker_is_killed_runs_again_on_the_cluster(client, tmp_path):
-    got = {}
+    got, retried = {}, []
     jobs = [(k, str(tmp_path / "m2") if k == 2 else None) for k in range(5)]
-    run_jobs_dask(square_or_die, jobs, client, lambda j, r: got.__setitem__(j[0], r))
+    run_jobs_dask(square_or_die, jobs, client, lambda j, r: got.__setitem__(j[0], r),
+                  on_retry=lambda j, why: retried.append((j[0], why)))
     assert got == {k: k * k for k in range(5)}
-    assert (tmp_path / "m2").exists()          # its first worker did die
+    # the job that killed its worker, and any that waited on that worker
+    assert 2 in dict(retried)
+    assert all(why == "a worker it was given to died (1 time); the scheduler gave it to "
+               "another" for _, why in retried)
 
 
 def test_a_job_that_kills_every_worker_is_reported_not_raised(client):
@@ -118,3 +122,23 @@ def test_a_scheduler_that_is_not_there_is_a_one_line_error(tmp_path, capsys):
     assert main(["study", str(spec), "-o", str(tmp_path / "o"), "--scheduler", "node1"]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 2 and "no such file" in err[0] and "tcp://HOST:PORT" in err[1]
+
+
+def test_a_stopped_study_on_the_cluster_exits_4_and_the_next_one_finishes(local_study,
+                                                                         cluster, tmp_path):
+    import subprocess
+
+    from test_robustness import LDPM
+
+    spec, table = local_study
+    cmd = LDPM + ["study", str(spec), "-o", str(tmp_path / "o"), "--scheduler",
+                  cluster.scheduler_address]
+    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(4.0)                 # connected, specimens on the workers
+    p.send_signal(signal.SIGINT)
+    stdout, stderr = p.communicate(timeout=60)
+    assert p.returncode == 4, stderr[-2000:]
+    assert "Traceback" not in stderr
+    r = subprocess.run(cmd + ["-q"], capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert _table(tmp_path / "o") == table
