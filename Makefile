@@ -7,7 +7,7 @@ export MPLBACKEND := Agg
 OUT ?= out
 PAPER_CASES := $(addprefix cases/paper_,$(addsuffix .toml,circles ellipses_2 ellipses_3 squares rectangles_2 rectangles_3))
 
-.PHONY: run test lint setup clean mesostructures study
+.PHONY: run test lint setup clean mesostructures study power
 
 $(STAMP): pyproject.toml constraints.txt scripts/setup.sh
 	./scripts/setup.sh
@@ -20,6 +20,10 @@ run: $(STAMP)
 
 study: $(STAMP)
 	$(VENV)/bin/ldpm study cases/paper_compression.toml -o $(OUT)/study
+
+# the findings decided: rounds of 5 seeds a family up to 40 (docs/results.md; ~1 h on 2 cores)
+power: $(STAMP)
+	$(VENV)/bin/python cases/power_study.py $(OUT)/power
 
 mesostructures: $(STAMP)
 	$(VENV)/bin/ldpm generate $(PAPER_CASES) -o $(OUT)/mesostructures
