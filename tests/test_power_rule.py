@@ -1,0 +1,35 @@
+"""The power study's rule (cases/power_study.py) on samples whose answer is known: an interval
+of the relative difference of two means that must exclude zero, one that must include it,
+and the verdicts of each kind of finding."""
+
+import sys
+
+import numpy as np
+import pytest
+from conftest import CASES
+
+sys.path.insert(0, str(CASES))
+import power_study  # noqa: E402
+
+
+def test_the_interval_excludes_zero_for_separated_families_and_includes_it_for_one():
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(100.0, 10.0, 20), rng.normal(130.0, 10.0, 20)
+    est, lo, hi = power_study.interval(a, b, 0.99)
+    assert 0.2 < est < 0.4 and 0.0 < lo < est < hi
+    c = rng.normal(100.0, 10.0, 20)
+    _, lo, hi = power_study.interval(a, c, 0.95)
+    assert lo < 0.0 < hi
+    # a higher level gives a wider interval
+    _, lo99, hi99 = power_study.interval(a, c, 0.99)
+    assert lo99 < lo and hi99 > hi
+
+
+@pytest.mark.parametrize("direction,lo,hi,expect", [
+    ("higher", 0.05, 0.30, "holds"), ("higher", -0.30, -0.05, "does not hold"),
+    ("higher", -0.05, 0.30, "undecided"), ("lower", -0.08, -0.01, "holds"),
+    ("lower", 0.01, 0.08, "does not hold"), ("alike", -0.04, 0.09, "holds"),
+    ("alike", 0.12, 0.30, "does not hold"), ("alike", 0.02, 0.15, "undecided"),
+    ("higher", np.nan, np.nan, "undecided")])
+def test_verdicts(direction, lo, hi, expect):
+    assert power_study.verdict(direction, lo, hi) == expect
