@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from power_study import CANDIDATES, ENERGY, MILDNESS, ROOT, STUDY, commit, values
+from power_study import CANDIDATES, ENERGY, MILDNESS, ROOT, ROUNDING_SEEDS, STUDY, commit, values
 
 from ldpm_implicit.io.curves import read_curve
 from ldpm_implicit.io.study_outputs import stiff_machine_curve
@@ -45,6 +45,13 @@ def cv_table(runs) -> list[str]:
     return lines
 
 
+def t_95(n: int) -> float:
+    """Student's factor of a 95 % interval of a mean of n values."""
+    from scipy.stats import t
+
+    return float(t.ppf(0.975, n - 1))
+
+
 def _figures(out: Path, runs) -> list[str]:
     from ldpm_implicit.io.plots import _pyplot
 
@@ -57,7 +64,7 @@ def _figures(out: Path, runs) -> list[str]:
         for i, fam in enumerate(fams):
             v = values(runs, fam, key)
             ax.plot(i + rng.uniform(-0.18, 0.18, v.size), v, "o", ms=3, alpha=0.5)
-            half = 1.96 * np.std(v, ddof=1) / np.sqrt(v.size)
+            half = t_95(v.size) * np.std(v, ddof=1) / np.sqrt(v.size)
             ax.errorbar(i, v.mean(), yerr=half, fmt="_", color="k", ms=18, capsize=4)
         ax.set_xticks(range(len(fams)), fams, rotation=40, fontsize=8)
         ax.set_title(LABELS[key], fontsize=9)
@@ -74,7 +81,7 @@ def _figures(out: Path, runs) -> list[str]:
         grid = np.linspace(0.0, top, 200)
         ys = np.array([np.interp(grid, *stiff_machine_curve(c["axial_strain"],
                                                           c["axial_stress"])) for c in curves])
-        m, half = ys.mean(0), 1.96 * ys.std(0, ddof=1) / np.sqrt(len(ys))
+        m, half = ys.mean(0), t_95(len(ys)) * ys.std(0, ddof=1) / np.sqrt(len(ys))
         line, = ax.plot(1e3 * grid, m, label=f"{fam} ({len(ys)})")
         ax.fill_between(1e3 * grid, m - half, m + half, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("largest axial strain so far (‰)")
@@ -120,7 +127,10 @@ def markdown(runs, rows, record, spread, head: str) -> str:
              "not hold when it lies wholly outside, else undecided. Stop after the round in "
              "which every comparison is decided, or at 40 a family.", "",
              "### Which measures", "",
-             "Coefficients of variation per family (all specimens of the study):", ""]
+             "Coefficients of variation per family on round 1 (seeds 1–5, the 30 specimens of "
+             "`make study`), on which the measures were chosen:", ""]
+    lines += cv_table({f: [r for r in runs[f] if r["seed"] <= 5] for f in fams})
+    lines += ["", "and on all the study's specimens:", ""]
     lines += cv_table(runs)
     lines += ["", f"Reported for finding (ii): **{LABELS[ENERGY]}** (energy) and "
               f"**{LABELS[MILDNESS]}** (mildness); chosen on round 1's 30 specimens, before "
@@ -128,7 +138,7 @@ def markdown(runs, rows, record, spread, head: str) -> str:
               "median CV that no snap-back can make negative (the facets' dissipation only "
               "grows; the envelope is what a stiff displacement-controlled test records).", "",
               "### Machine independence: the rounding spread", "",
-              f"Seeds {min(r['n'][0] for r in spread.values())}–10 of each family rerun with "
+              f"Seeds {min(ROUNDING_SEEDS)}–{max(ROUNDING_SEEDS)} of each family rerun with "
               "IMPL-EX's error target × (1 + 1e-12): the largest shift of a family mean "
               "against the half-width of that mean's 95 % interval over the same seeds.", "",
               "| measure | worst family | shift of its mean | 95 % half-width | ratio | "
