@@ -13,6 +13,8 @@ thread, which no signal reaches), so its progress is lost, unlike the local engi
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import re
 import sys
 from collections.abc import Callable, Sequence
@@ -25,9 +27,17 @@ ADDRESS = re.compile(r"(\w+://)?(\[[0-9a-fA-F:.]+\]|[^\s:/\[\]]+):\d{1,5}")  # [
 CONNECT_TIMEOUT_S = 10.0     # a scheduler that does not answer in this time: an input error
 
 
-def _worker_version() -> str:
+@functools.lru_cache(maxsize=1)
+def code_version() -> str:
+    """This process's ldpm_implicit: its version and a digest of its sources as they were
+    when first asked (a worker started before the code changed keeps the old digest)."""
     from . import __version__
-    return __version__
+
+    root = Path(__file__).resolve().parent
+    digest = hashlib.sha256()
+    for f in sorted(root.rglob("*.py")):
+        digest.update(f.relative_to(root).as_posix().encode() + b"\0" + f.read_bytes())
+    return f"{__version__} ({digest.hexdigest()[:12]})"
 
 
 def connect(scheduler: str | None = None, scheduler_file: str | None = None):
@@ -39,8 +49,6 @@ def connect(scheduler: str | None = None, scheduler_file: str | None = None):
     except ImportError:
         raise CaseError("--scheduler: needs the cluster extra (pip install "
                         "'ldpm_implicit[cluster]': distributed)") from None
-    from . import __version__
-
     where = scheduler if scheduler else f"the scheduler file {scheduler_file}"
     field = "--scheduler" if scheduler else "--scheduler-file"
     if scheduler is not None and not ADDRESS.fullmatch(scheduler):
@@ -60,15 +68,16 @@ def connect(scheduler: str | None = None, scheduler_file: str | None = None):
             print(f"study: waiting for a worker to join {where}", file=sys.stderr)
             client.wait_for_workers(1)
         try:
-            versions = client.run(_worker_version)
+            versions = client.run(code_version)
         except ImportError as exc:
             raise CaseError(f"{field}: a worker of {where} cannot import ldpm_implicit "
                             f"({exc}); install the same version there") from None
-        other = {w: v for w, v in versions.items() if v != __version__}
+        other = {w: v for w, v in versions.items() if v != code_version()}
         if other:
             w, v = next(iter(other.items()))
             raise CaseError(f"{field}: worker {w} runs ldpm_implicit {v}, this client "
-                            f"{__version__} (one version in a study)")
+                            f"{code_version()}: one code in a study (restart workers started "
+                            "before the code changed)")
     except BaseException:
         client.close()
         raise
