@@ -105,7 +105,6 @@ def markdown(runs, rows, record, spread, head: str) -> str:
     n = {f: len(runs[f]) for f in fams}
     ran = sum(r["ran"] for r in record)
     wall = sum(r["wall_s"] for r in record)
-    made = sorted({r["commit"] for r in record if r["ran"]})
     total = sum(r.get("wall_time_s") or 0.0 for f in fams for r in runs[f])
     level = rows[0]["level"] if rows else np.nan
     lines = [BEGIN, "", f"## Deciding the findings: the power study (commit {head})", "",
@@ -114,8 +113,8 @@ def markdown(runs, rows, record, spread, head: str) -> str:
              + ", ".join(f"{f} {n[f]}" for f in fams)
              + f". {ran} specimens run (the rounding reruns included) in "
              f"{wall / 60:.1f} min of study on this machine's 2 cores, over "
-             f"{len(record)} rounds of one or more invocations (specimens run at "
-             f"{', '.join(made)}); the study's specimens' own wall times sum to "
+             f"{len({r['round'] for r in record})} rounds of one or more invocations; the "
+             "study's specimens' own wall times sum to "
              f"{total / 60:.1f} min.", "",
              "**The rule** (fixed before the runs): after each round of 5 seeds a family, "
              "every comparison gets a bootstrap (BCa, 9 999 resamples) interval of the "

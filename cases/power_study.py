@@ -24,6 +24,7 @@ Run (resumable: a rerun continues the rounds from the specimens done):
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 import time
@@ -161,7 +162,9 @@ def run_rounds(out: Path, scheduler: str | None) -> tuple[dict, list[dict], list
     return runs, rows, record
 
 
+@functools.lru_cache(maxsize=1)
 def commit() -> str:
+    """The commit this invocation started on (its runs' code: Python keeps what it loaded)."""
     import subprocess
 
     return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
@@ -226,6 +229,7 @@ def main() -> None:
     p.add_argument("--docs", action="store_true", help="write docs/results.md's section")
     p.add_argument("--scheduler", help="a Dask scheduler's address (tcp://HOST:PORT)")
     args = p.parse_args()
+    commit()
     try:
         runs, rows, _ = run_rounds(args.out, args.scheduler)
         spread = rounding_spread(args.out, args.scheduler, runs)
