@@ -239,15 +239,20 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     writes = system.assembler.rank == 0          # MPI: only rank 0 writes
     resume = rd.checkpoint
     head = _head(case, lattice, problem, base, resume)
-    recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head)
-    signals = _Signals()
+    # a stop from the moment the summary says running is taken at the next step boundary
+    # (with a checkpoint), also while the recorder sets up (seconds on a busy machine)
+    signals = _Signals().__enter__()
+    try:
+        recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head)
+    except BaseException:
+        signals.__exit__()
+        raise
     checkpoints = _Checkpoints(rd, recorder, checkpoint_every, signals, system.assembler.size)
     status, error, res = "finished", None, None
     try:
-        with signals:
-            res = follow_path(problem, sc.path, sc.scheme_settings(), on_step=recorder.on_step,
-                              on_checkpoint=checkpoints.on_checkpoint,
-                              resume=resume["loop"] if resume else None)
+        res = follow_path(problem, sc.path, sc.scheme_settings(), on_step=recorder.on_step,
+                          on_checkpoint=checkpoints.on_checkpoint,
+                          resume=resume["loop"] if resume else None)
     except Interrupted as exc:
         status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
     except (OptionsError, CaseError) as exc:     # the user's input: said, not a result
@@ -260,10 +265,15 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     except SolverError as exc:
         status, error = "failed", f"solver error: {exc}"
     finally:
+        signals.__exit__()
         recorder.bar.close()
         recorder.frames.close()
     rows = recorder.curve.rows if writes else []
     summary = _summary(head, status, error, res, rows, system, time.perf_counter() - t0)
+    if writes and status == "interrupted":
+        # said before the figures (seconds on a busy machine): a study that kills a worker
+        # slower than its grace still finds the run marked interrupted, its checkpoint saved
+        rd.write_summary(summary)
     drawn = recorder.drawn()
     system.destroy()
     if not writes:

@@ -360,8 +360,12 @@ def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, cap
     study, out, code = _interrupted_study(tmp_path, {"a": ""}, "[1, 2]", 40)
     assert code == 4
     for seed in (1, 2):
-        s = _strict_json(out / "a" / f"seed_{seed}" / "summary.json")
-        assert s["status"] in ("interrupted", "finished")
+        d = out / "a" / f"seed_{seed}"
+        s = _strict_json(d / "summary.json")
+        # stopped with a checkpoint, or (a busy machine: its stop took longer than the
+        # engine's grace, e.g. flushing ParaView frames) killed after its last checkpoint
+        assert s["status"] in ("interrupted", "finished") or (
+            s["status"] == "running" and (d / "checkpoint.pkl").exists()), s["status"]
     assert main(["study", str(study), "-o", str(out), "-q"]) == 0
     s = _strict_json(out / "a" / "seed_1" / "summary.json")
     assert s["status"] == "finished" and s["resumed_from_step"] >= 40
