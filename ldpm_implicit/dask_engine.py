@@ -124,10 +124,9 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
     KeyboardInterrupt goes on."""
     from distributed import as_completed
 
-    futures = {client.submit(fn, job, pure=False): job for job in jobs}
-    pending = dict(futures)
+    pending = {client.submit(fn, job, pure=False): job for job in jobs}
     try:
-        for fut in as_completed(list(futures), loop=client.loop):
+        for fut in as_completed(list(pending), loop=client.loop):
             job = pending.pop(fut)
             try:
                 result = fut.result()

@@ -172,7 +172,17 @@ def _files(d: Path, series: bool) -> dict[str, bytes]:
             and (series or p.relative_to(d).parts[0] != "series")}
 
 
-def _run_shipped(job) -> tuple[tuple[str, int, str, dict], dict[str, bytes], bool]:
+@dataclass
+class _Shipped:
+    """What a cluster's worker sends back for a specimen: ``_run_one``'s result, every file
+    the run left in its folder, and whether it resumed the folder's earlier run."""
+
+    result: tuple[str, int, str, dict]
+    files: dict[str, bytes]
+    resumed: bool
+
+
+def _run_shipped(job) -> _Shipped:
     """One specimen on a cluster's worker, which need not see the study's folder: its files
     (the series aside: a run never reads them) come in the job, it runs in a temporary
     folder there, and every file it made goes back to the client with its result."""
@@ -181,11 +191,11 @@ def _run_shipped(job) -> tuple[tuple[str, int, str, dict], dict[str, bytes], boo
     with tempfile.TemporaryDirectory(prefix="ldpm_specimen_") as tmp:
         d = Path(tmp)
         for rel, data in files.items():
-            (d / rel).parent.mkdir(parents=True, exist_ok=True)
-            (d / rel).write_bytes(data)
+            write_bytes(d / rel, data)
         status, s, resumed = _run_in(d)
         made = _files(d, series=True)
-    return (fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}), made, resumed
+    return _Shipped((fam, seed, status, {**s, "wall_time_s": time.perf_counter() - t0}),
+                    made, resumed)
 
 
 def _write_back(d: Path, files: dict[str, bytes], resumed: bool) -> None:
@@ -236,9 +246,9 @@ def _run_study(study: Study, out: Path, progress: bool, client) -> dict:
         if isinstance(result, WorkerDied):
             status = f"failed: {result}" if client else f"failed: {result}, {RETRIES + 1} times"
             result = fam, seed, status, _mark_failed(folder[fam, seed], status)
-        elif client is not None and isinstance(result[1], dict):    # a shipped specimen
-            result, files, resumed = result
-            _write_back(folder[fam, seed], files, resumed)
+        elif isinstance(result, _Shipped):
+            _write_back(folder[fam, seed], result.files, result.resumed)
+            result = result.result
         fam, seed, status, s = result
         peak = s.get("peak_stress")
         bar.line(f"{fam} seed {seed}: {status}; peak "
