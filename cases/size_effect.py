@@ -1,13 +1,15 @@
-"""Size effect in direct tension: geometrically similar specimens, nominal strength against
-size, with the same aggregates (a script on the public API, docs/api.md).
+"""Size effect of notched beams in three-point bending (Hoover, Bazant et al. 2013's
+geometry: span 2.176 D, length 2.4 D, notch a0 = 0.3 D, bearings 0.1 D; geometrically
+similar, the same aggregates): nominal strength against depth, and Bazant's size-effect law
+sigma_N = B f_t (1 + D / D0)^(-1/2) fitted to it (a script on the public API, docs/api.md).
 
     python cases/size_effect.py OUT [--full]
 
-Writes OUT/size_effect.csv and OUT/size_effect.png; ``main`` returns the fitted exponent
-d log(sigma_N) / d log(D) (negative: larger specimens are weaker; -1/2 is the LEFM limit).
-The facets' l_t is 10 mm (a brittle mortar): with Table 1's 50 mm the quick sizes are all
-far below l_t and fail almost plastically (measured: -0.006). Quick: one specimen per size
-(seed 3), so the scatter of one mesostructure is in the fit; full: five sizes, three seeds.
+Writes OUT/size_effect.csv and OUT/size_effect.png; ``main`` returns the fit as a dict
+(``slope``: d log(sigma_N) / d log(D) between the extreme sizes, negative when larger beams
+are weaker, -1/2 the LEFM limit; ``B_ft`` (MPa) and ``D0`` (mm) of the law). Quick: depths
+20, 40 and 80 mm of 2-4 mm aggregates, one seed; full: Hoover's depths 40, 93 and 215 mm
+with 4-10 mm aggregates (d_max 10 mm, as the experiments'), three seeds.
 """
 
 from __future__ import annotations
@@ -19,46 +21,76 @@ import numpy as np
 
 from ldpm_implicit import Case, run
 
-BASE = {"seed": 3, "specimen": {"width": 30.0, "height": 40.0},
-        "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36},
-        "material": {"l_t": 10.0},     # a brittle mortar: l_t << D, a visible size effect
-        "loading": {"kind": "tension", "platens": "bonded"}}
+QUICK = {"d_min": 2.0, "d_max": 4.0, "fraction": 0.36, "enlargement": {"absolute": 0.5}}
+FULL = {"d_min": 4.0, "d_max": 10.0, "fraction": 0.36, "grading": "fuller",
+        "fuller_exponent": 0.5, "enlargement": {"absolute": 1.0}}
+SPAN, LENGTH, NOTCH, BEARING = 2.176, 2.4, 0.3, 0.1     # x D
 
 
-def main(out: str | Path, quick: bool = True) -> float:
+def beam(depth: float, aggregates: dict, seed: int = 1, notch: float = NOTCH) -> dict:
+    """The case mapping of a beam of ``depth`` D (mm) at Hoover's proportions."""
+    return {"name": f"beam_D{depth:g}_seed{seed}", "seed": seed,
+            "specimen": {"width": LENGTH * depth, "height": depth},
+            "aggregates": aggregates,
+            "loading": {"kind": "three_point_bending", "span": SPAN * depth,
+                        "bearing_width": BEARING * depth},
+            "notch": {"depth": notch * depth}}
+
+
+def size_effect_law(D: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:
+    """(B f_t, D0) of sigma_N = B f_t (1 + D/D0)^(-1/2) by least squares on
+    1/sigma_N^2 = (1 + D/D0) / (B f_t)^2, linear in D."""
+    b, a = np.polyfit(D, 1.0 / sigma**2, 1)
+    return float(1.0 / np.sqrt(a)), float(a / b) if b > 0 else float("inf")
+
+
+def main(out: str | Path, quick: bool = True) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    scales = (1.0, 1.5, 2.25) if quick else (1.0, 1.5, 2.25, 3.375, 5.0625)
-    seeds = (3,) if quick else (1, 2, 3)
+    depths = (20.0, 40.0, 80.0) if quick else (40.0, 93.0, 215.0)
+    seeds = (1,) if quick else (1, 2, 3)
+    agg = QUICK if quick else FULL
     rows = []
-    for s in scales:
-        w, h = 30.0 * s, 40.0 * s
-        peaks = [run(Case.from_dict(BASE, {"specimen.width": w, "specimen.height": h,
-                                           "seed": seed}, name=f"size_{w:g}_seed{seed}")
-                     ).summary["peak_stress"] for seed in seeds]
-        rows.append((w, h, float(np.mean(peaks))))
-        print(f"D = {w:g} mm: sigma_N = {np.mean(peaks):.3f} MPa ({len(peaks)} specimens)")
-    D, sig = np.array([r[0] for r in rows]), np.array([r[2] for r in rows])
-    slope = float(np.polyfit(np.log(D), np.log(sig), 1)[0])
+    for D in depths:
+        for seed in seeds:
+            folder = out / f"D{D:g}_seed{seed}"    # a rerun resumes (or reuses) it
+            res = run(Case.from_dict(beam(D, agg, seed), name=f"beam_D{D:g}_seed{seed}"),
+                      folder, resume=folder.exists())
+            s = res.summary
+            rows.append((D, seed, s["peak_load"], s["nominal_strength"],
+                         s["work_of_fracture"], s["complete"]))
+            print(f"D = {D:g} mm, seed {seed}: P_max = {s['peak_load']:.2f} N/mm, sigma_N = "
+                  f"{s['nominal_strength']:.3f} MPa, work of fracture "
+                  f"{s['work_of_fracture']:.4f} N/mm")
+    data = np.array([r[:5] for r in rows], dtype=float)
+    means = np.array([data[data[:, 0] == D, 3].mean() for D in depths])
+    B_ft, D0 = size_effect_law(np.array(depths), means)
+    slope = float(np.log(means[-1] / means[0]) / np.log(depths[-1] / depths[0]))
     with open(out / "size_effect.csv", "w") as fh:
-        fh.write("width_mm,height_mm,nominal_strength_mean_MPa\n")
-        fh.writelines(f"{w:g},{h:g},{p:.6g}\n" for w, h, p in rows)
+        fh.write("depth_mm,seed,peak_load_N_per_mm,nominal_strength_MPa,"
+                 "work_of_fracture_N_per_mm,complete\n")
+        fh.writelines(f"{D:g},{s},{p:.6g},{sn:.6g},{g:.6g},{c}\n"
+                      for D, s, p, sn, g, c in rows)
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(4.5, 3.4))
-    ax.loglog(D, sig, "o-", label=f"slope {slope:.3f}")
-    ax.set_xlabel("specimen width D (mm)")
-    ax.set_ylabel("nominal strength (MPa)")
-    ax.legend()
+    ax.loglog(data[:, 0], data[:, 3], "o", mfc="none", label="model, each seed")
+    d = np.geomspace(0.5 * depths[0], 2 * depths[-1], 50)
+    ax.loglog(d, B_ft / np.sqrt(1 + d / D0), "-",
+              label=f"SEL: B f_t = {B_ft:.2f} MPa, D0 = {D0:.3g} mm")
+    ax.set_xlabel("depth D (mm)")
+    ax.set_ylabel("nominal strength σ_N (MPa)")
+    ax.legend(fontsize=7)
     ax.grid(alpha=0.3, which="both")
     fig.tight_layout()
     fig.savefig(out / "size_effect.png", dpi=150)
     plt.close(fig)
-    print(f"d log(sigma_N) / d log(D) = {slope:.3f}")
-    return slope
+    print(f"d log(sigma_N) / d log(D) = {slope:.3f}; SEL B f_t = {B_ft:.3f} MPa, "
+          f"D0 = {D0:.3g} mm")
+    return {"slope": slope, "B_ft": B_ft, "D0": D0, "rows": rows}
 
 
 if __name__ == "__main__":

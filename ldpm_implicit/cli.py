@@ -47,6 +47,13 @@ def _summary_line(case_name: str, summary: dict, out: Path) -> str:
     peak = summary.get("peak_stress")
     where = (f"peak {peak:.2f} MPa at strain {summary['strain_at_peak']:.2e}"
              if peak is not None else "no step converged")
+    if summary.get("nominal_strength") is not None:
+        where = (f"peak load {summary['peak_load']:.1f} N/mm (sigma_N "
+                 f"{summary['nominal_strength']:.2f} MPa), work of fracture "
+                 f"{summary['work_of_fracture']:.4f} N/mm")
+    elif summary.get("splitting_strength") is not None:
+        where = (f"peak load {summary['peak_load']:.1f} N/mm (f_st "
+                 f"{summary['splitting_strength']:.2f} MPa)")
     return (f"{case_name}: {where}, {summary['steps']} steps, {summary.get('iterations', 0)} "
             f"iterations, {summary['wall_time_s']:.1f} s; {summary['stop_reason']}{exact}; "
             f"status {summary['status']} -> {out}")

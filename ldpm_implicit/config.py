@@ -94,7 +94,8 @@ class Case:
         """A case file, validated, with ``overrides`` (dotted keys: {"specimen.width": 40.0})
         applied first and checked exactly as the file is (one-line CaseErrors)."""
         path = Path(path)
-        data = apply_overrides(load_toml(path, "case file"), overrides)
+        data = apply_overrides(include_material(load_toml(path, "case file"), path.parent),
+                               overrides)
         return replace(parse_case(data, default_name=path.stem), source=path)
 
     @classmethod
@@ -147,6 +148,23 @@ def read_case(path: str | Path, overrides: dict | None = None) -> Case:
     return Case.load(path, overrides)
 
 
+def include_material(data: dict, base: Path) -> dict:
+    """``[material] file = "material.toml"`` (relative to ``base``, the case file's folder):
+    that file's [material] table (e.g. ``ldpm calibrate``'s) under the keys given beside it."""
+    table = data.get("material")
+    if not isinstance(table, dict) or "file" not in table:
+        return data
+    name = table["file"]
+    if not isinstance(name, str):
+        raise CaseError(f"[material] file: expected a string, got {type(name).__name__}")
+    included = load_toml(base / name, "material file")
+    if not isinstance(included.get("material"), dict) or set(included) != {"material"}:
+        raise CaseError(f"[material] file = {name!r}: expected a file of one [material] "
+                        "table (ldpm calibrate's material.toml)")
+    rest = {k: v for k, v in table.items() if k != "file"}
+    return {**data, "material": {**included["material"], **rest}}
+
+
 def _copy(value):
     try:
         return copy.deepcopy(value)
@@ -179,8 +197,11 @@ def apply_overrides(data: dict, overrides: dict | None) -> dict:
 def _plain(obj):
     """Dataclasses, tuples and floats as JSON-ready values (a stable text to hash)."""
     if dataclasses.is_dataclass(obj):
+        # a field added later with metadata "hash_default" is left out at its default: the
+        # runs made before it keep their hashes (and stay resumable)
         return {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj)
-                if f.compare}
+                if f.compare and not (f.metadata.get("hash_default")
+                                      and getattr(obj, f.name) == f.default)}
     if isinstance(obj, dict):
         return {str(k): _plain(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
@@ -200,16 +221,57 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
     aggregates = parse_aggregates(root.table("aggregates", required=True), specimen)
     tess = parse_tessellation(root.table("tessellation"), specimen.width, specimen.height)
     material = parse_material(root.table("material"))
-    loading = parse_loading(root.table("loading")) if "loading" in data else None
+    loading, defaults = None, {}
+    if "loading" in data:
+        loading = parse_loading(root.table("loading"), root, specimen)
+        defaults = scene_defaults(loading)
     root.used.add("loading")
-    solver = parse_solver(root.table("solver"))
+    solver_table = root.table("solver")
+    solver = parse_solver(Table(_merged(defaults, solver_table.data), solver_table.path))
+    if solver.control == "cmod" and "cmod" not in scene_of(loading).columns:
+        raise CaseError("[solver] control = \"cmod\": only a scene with a crack mouth has "
+                        "it ([loading] kind = \"three_point_bending\"); \"indirect\" follows "
+                        "this scene's gauge")
     root.finish()
     return Case(name, seed, specimen, aggregates, tess, material, loading, solver, data=data)
 
 
-def parse_loading(t: Table):
-    """[loading], read by the scene its ``kind`` names."""
-    return scene_for(t.get("kind", str)).parse(t)
+def parse_loading(t: Table, root: Table | None = None, specimen: Specimen | None = None):
+    """[loading], read by the scene its ``kind`` names, with the further tables it reads
+    (``Scene.tables``, e.g. [notch]) from ``root``, and checked against the specimen."""
+    scene = scene_for(t.get("kind", str))
+    extra = {name: root.table(name) for name in getattr(scene, "tables", ())
+             if root is not None and name in root.data}
+    loading = scene.parse(t, **extra)
+    if specimen is not None:
+        shapes = getattr(scene, "shapes", ("rectangle",))
+        if specimen.shape not in shapes:
+            raise CaseError(f"[loading] kind = {loading.kind!r}: a {specimen.shape} specimen "
+                            f"cannot take it (its shapes: {', '.join(shapes)}; a disk: kind "
+                            "= \"splitting\")")
+        if hasattr(scene, "check"):
+            scene.check(loading, specimen)
+    return loading
+
+
+def scene_of(loading):
+    """The scene of a parsed [loading] (None: the uniaxial one, whose kinds need none)."""
+    return scene_for(loading.kind if loading is not None else "compression")
+
+
+def _merged(defaults: dict, data: dict) -> dict:
+    """``data`` over ``defaults``, table by table ({"newton": {...}} merges key by key)."""
+    out = dict(defaults)
+    for key, value in data.items():
+        out[key] = (_merged(out[key], value) if isinstance(value, dict)
+                    and isinstance(out.get(key), dict) else value)
+    return out
+
+
+def scene_defaults(loading) -> dict:
+    """The [solver] keys a scene sets unless the case file does (a bent beam: "cmod")."""
+    hook = getattr(scene_of(loading), "solver_defaults", None)
+    return dict(hook(loading)) if hook is not None else {}
 
 
 def parse_solver(t: Table) -> SolverConfig:

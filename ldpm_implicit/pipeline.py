@@ -45,7 +45,7 @@ def mpi_rank() -> int:
 def check_limits(case: Case, allow_large: bool = False) -> None:
     """Estimated particles and grid points against the bounds, before any work."""
     agg, spec = case.aggregates, case.specimen
-    area = spec.width * spec.height
+    area = spec.area
     # at most this many particles: the aggregate area in discs of the smallest diameter
     n = agg.fraction * area / (np.pi / 4 * agg.d_min**2)
     pts = area / case.spacing() ** 2 if case.tessellation.method == "grid" else 0.0
@@ -125,12 +125,14 @@ def mesostructure(case: Case, out: Path | None, progress: bool = False,
         s = cached_summary(out, "particles", case.inputs_hash("particles"))
         if s is not None:
             meso = read_particles(out / "particles.csv", case.specimen.width,
-                                  case.specimen.height)
+                                  case.specimen.height, case.specimen.shape)
             return meso, {**s, "particles_source": "particles.csv"}
     return generate(case, out, progress, allow_large)
 
 
 def tessellate(case: Case, meso, method: str | None = None, allow_large: bool = False):
+    """The case's lattice of ``meso`` (its method, or ``method``), with its scene's boundary
+    (Scene.boundary: the facets under bearings only, a notch cut)."""
     from .tessellation import tessellate as make
 
     check_limits(case, allow_large)
@@ -141,7 +143,12 @@ def tessellate(case: Case, meso, method: str | None = None, allow_large: bool = 
                         f"{min(w, h):g} mm side: too few particles for a lattice to represent "
                         f"it (at least {MIN_PARTICLES_ACROSS:g} across); a larger fraction, a "
                         "smaller d_max or a larger specimen")
-    return make(case, meso, method)
+    lattice = make(case, meso, method)
+    if case.loading is not None:     # the scene's boundary: bearings, a notch
+        edit = getattr(scene_for(case.loading.kind), "boundary", None)
+        if edit is not None:
+            lattice = edit(lattice, case.loading)
+    return lattice
 
 
 def tessellation_summary(lattice, meso) -> dict:
@@ -153,7 +160,8 @@ def tessellation_summary(lattice, meso) -> dict:
             "n_facets": lattice.n_facets, "n_platen_facets": int(lattice.platen.sum()),
             "n_kneed_facets": lattice.info.get("n_kneed"),
             "total_cell_area_mm2": float(lattice.cell_area.sum()),
-            "specimen_area_mm2": lattice.width * lattice.height,
+            "specimen_area_mm2": lattice.info.get("specimen_area",
+                                                  lattice.width * lattice.height),
             "containment_min": float(cont.min()), "containment_mean": float(cont.mean()),
             "aggregates_below_99.5pct": int((cont < 0.995).sum()),
             "sum_length_lij_over_2A": closure(lattice),

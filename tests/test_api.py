@@ -71,9 +71,21 @@ def _example(name: str):
 
 
 def test_example_size_effect(tmp_path):
-    """Nominal strength falls with size, no faster than LEFM's -1/2 (quick: one seed)."""
-    slope = _example("size_effect").main(tmp_path, quick=True)
-    assert -0.5 < slope < 0.0
+    """Notched beams: the nominal strength falls with the depth, no faster than LEFM's
+    -1/2, and the size-effect law's transitional size D0 is positive (quick: one seed)."""
+    fit = _example("size_effect").main(tmp_path, quick=True)
+    assert -0.5 < fit["slope"] < 0.0
+    assert 0 < fit["D0"] < float("inf")
+    assert all(r[-1] for r in fit["rows"])      # every beam complete
+
+
+def test_example_platen_effect(tmp_path):
+    """Friction at the platens makes the short specimen (h/d = 1) stronger than the slender
+    one, the more the more it restrains: measured peak ratios 0.96 (frictionless), 1.15
+    (mu = 0.1) and 1.75 (bonded) on the quick specimens."""
+    ratios = _example("platen_effect").main(tmp_path, quick=True)["ratios"]
+    assert 0.85 < ratios["frictionless"] < 1.1
+    assert ratios["frictionless"] < ratios["friction mu=0.1"] < ratios["bonded"]
 
 
 def test_example_spacing_convergence(tmp_path):

@@ -20,7 +20,7 @@ def generate_mesostructure(case: SpecimenInputs, progress: bool = False
     rng = np.random.default_rng(case.seed)
     t0 = time.perf_counter()
     spec = case.specimen
-    particles = generate_particles(case.aggregates, spec.width * spec.height, rng)
+    particles = generate_particles(case.aggregates, spec.area, rng)
     t1 = time.perf_counter()
     meso = place_particles(particles, case.aggregates, spec, rng, progress=progress)
     t2 = time.perf_counter()

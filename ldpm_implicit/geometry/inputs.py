@@ -5,19 +5,30 @@ plain numbers in (0, 1); one-line CaseErrors naming ``[section] key`` and the ra
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from ..errors import CaseError
 from ..tomltable import Table
 
+SHAPES = ("rectangle", "disk")
+
 
 @dataclass(frozen=True)
 class Specimen:
-    """Rectangular specimen: width along x, height along y (loading axis), mm."""
+    """The specimen, mm: a rectangle, width along x and height along y (the loading axis),
+    or a disk (``shape = "disk"``) of diameter width = height centred at (D/2, D/2)."""
 
     width: float
     height: float
+    shape: str = field(default="rectangle", metadata={"hash_default": True})
+
+    @property
+    def area(self) -> float:
+        """mm^2: the section's area."""
+        if self.shape == "disk":
+            return math.pi * self.width**2 / 4.0
+        return self.width * self.height
 
 
 @dataclass(frozen=True)
@@ -89,8 +100,18 @@ DEFAULTS = {
 
 
 def parse_specimen(t: Table) -> Specimen:
-    specimen = Specimen(t.number("width", lo=0, lo_open=True, unit="mm"),
-                        t.number("height", lo=0, lo_open=True, unit="mm"))
+    shape = t.choice("shape", SHAPES, "rectangle")
+    if shape == "disk":
+        for key in ("width", "height"):
+            if key in t.data:
+                raise CaseError(f"{t.name(key)}: a disk has a diameter, not a {key}")
+        d = t.number("diameter", lo=0, lo_open=True, unit="mm")
+        specimen = Specimen(d, d, "disk")
+    else:
+        if "diameter" in t.data:
+            raise CaseError(f"{t.name('diameter')}: only with shape = \"disk\"")
+        specimen = Specimen(t.number("width", lo=0, lo_open=True, unit="mm"),
+                            t.number("height", lo=0, lo_open=True, unit="mm"))
     t.finish()
     return specimen
 

@@ -40,6 +40,7 @@ class Mesostructure:
     b_enl: np.ndarray
     sieves: np.ndarray = field(default_factory=lambda: np.zeros(0))
     target_area: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    shape: str = "rectangle"      # or "disk": of diameter width, centred at (W/2, H/2)
 
     def __post_init__(self):
         for name in ("x", "y", "a", "b", "m", "angle", "a_enl", "b_enl"):
@@ -55,8 +56,15 @@ class Mesostructure:
         return area(self.a, self.b, self.m)
 
     @property
+    def specimen_area(self) -> float:
+        """mm^2: the section's (a rectangle's or a disk's)."""
+        if self.shape == "disk":
+            return float(np.pi * self.width**2 / 4.0)
+        return self.width * self.height
+
+    @property
     def fraction(self) -> float:
-        return float(self.areas.sum() / (self.width * self.height))
+        return float(self.areas.sum() / self.specimen_area)
 
     def interval_area(self) -> np.ndarray:
         return np.bincount(self.interval, weights=self.areas, minlength=len(self.target_area))
@@ -123,8 +131,8 @@ def place_particles(particles: ParticleSet, agg: Aggregates, specimen: Specimen,
     try:
         for k in range(n):
             if not _place_one(k, a_e, b_e, r_out, m, local, x, y, ang, pts, grid, W, H, rng,
-                              agg.max_tries):
-                placed = area(a[:k], b[:k], m[:k]).sum() / (W * H)
+                              agg.max_tries, specimen.shape == "disk"):
+                placed = area(a[:k], b[:k], m[:k]).sum() / specimen.area
                 lo, hi = particles.sieves[interval[k]], particles.sieves[interval[k] + 1]
                 raise CaseError(
                     f"placement: particle {k + 1} of {n} (minor diameter {2 * a[k]:.2f} mm, "
@@ -138,11 +146,13 @@ def place_particles(particles: ParticleSet, agg: Aggregates, specimen: Specimen,
         if bar is not None:
             bar.close()
     return Mesostructure(W, H, x, y, a, b, m, ang, interval, a_e, b_e,
-                         particles.sieves, particles.target_area)
+                         particles.sieves, particles.target_area, specimen.shape)
 
 
-def _place_one(k, a_e, b_e, r_out, m, local, x, y, ang, pts, grid, W, H, rng, max_tries) -> bool:
-    """Try batches of random poses; the first free one (in draw order) is taken.
+def _place_one(k, a_e, b_e, r_out, m, local, x, y, ang, pts, grid, W, H, rng, max_tries,
+               disk: bool = False) -> bool:
+    """Try batches of random poses; the first free one (in draw order) is taken (``disk``:
+    only poses whose bounding circle lies in the disk of diameter W).
 
     Batches start small (most particles fit within a few tries) and double after a failed
     batch, so the vectorised tests stay cheap early and amortise Python overhead late.
@@ -158,6 +168,8 @@ def _place_one(k, a_e, b_e, r_out, m, local, x, y, ang, pts, grid, W, H, rng, ma
         cx = hx + rng.random(nb) * np.maximum(W - 2 * hx, 0.0)
         cy = hy + rng.random(nb) * np.maximum(H - 2 * hy, 0.0)
         free = (2 * hx < W) & (2 * hy < H)
+        if disk:     # inside the disk by its bounding circle (a wall keeps it whole)
+            free &= np.hypot(cx - 0.5 * W, cy - 0.5 * H) + r_out[k] <= 0.5 * W
         # Broad phase: bounding and inscribed circles of the neighbours in the 3 x 3 cells.
         near = grid.near(cx, cy)
         idx = np.where(near >= 0, near, 0)

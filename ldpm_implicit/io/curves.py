@@ -147,16 +147,25 @@ def post_peak_measures(stress, lateral, work, k: int, end: int | None) -> dict:
             "softening_modulus_lateral": slope}
 
 
-def save_curve_png(path: str | Path, rows, title: str = "") -> None:
+def save_curve_png(path: str | Path, rows, title: str = "", plot: tuple | None = None,
+                   columns: tuple[str, ...] = CURVE_COLUMNS) -> None:
+    """curve.png: the stress against the axial strain (per mil), or ``plot`` = (x column,
+    y column, x label, y label) of a scene's ``columns``."""
     from .plots import _pyplot
 
     plt = _pyplot()
-    strain = np.array([r[1] for r in rows])
-    stress = np.array([r[2] for r in rows])
+    if plot is None:
+        x = 1e3 * np.array([r[1] for r in rows])
+        y = np.array([r[2] for r in rows])
+        x_label, y_label = "axial strain (‰)", "axial stress (MPa)"
+    else:
+        x = np.array([r[columns.index(plot[0])] for r in rows])
+        y = np.array([r[columns.index(plot[1])] for r in rows])
+        x_label, y_label = plot[2], plot[3]
     fig, ax = plt.subplots(figsize=(5, 3.6))
-    ax.plot(1e3 * strain, stress, "-", lw=1.2)
-    ax.set_xlabel("axial strain (‰)")
-    ax.set_ylabel("axial stress (MPa)")
+    ax.plot(x, y, "-", lw=1.2)
+    ax.set_xlabel(x_label)
+    ax.set_ylabel(y_label)
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
     fig.tight_layout()

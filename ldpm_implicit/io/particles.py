@@ -21,12 +21,15 @@ def write_particles(path: str | Path, meso: Mesostructure) -> None:
                                           comments="", fmt=["%d"] + ["%.17g"] * 6))
 
 
-def read_particles(path: str | Path, width: float, height: float) -> Mesostructure:
-    """Read particles.csv back (enlarged axes are not stored; they equal the unenlarged ones)."""
+def read_particles(path: str | Path, width: float, height: float,
+                   shape: str = "rectangle") -> Mesostructure:
+    """Read particles.csv back (enlarged axes are not stored; they equal the unenlarged ones);
+    ``shape``: the specimen's (rectangle, disk)."""
     path = Path(path)
     with open(path) as fh:
         if fh.readline().strip() != HEADER:
             raise CaseError(f"{path}: expected header {HEADER!r}")
     data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
     _, x, y, a, b, m, angle = data.T
-    return Mesostructure(width, height, x, y, a, b, m, angle, np.zeros(len(x), int), a, b)
+    return Mesostructure(width, height, x, y, a, b, m, angle, np.zeros(len(x), int), a, b,
+                         shape=shape)

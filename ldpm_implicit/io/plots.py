@@ -26,7 +26,7 @@ def draw_mesostructure(ax, meso: Mesostructure, title: str = "") -> None:
 
     pts = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, 96)
     ax.add_collection(PolyCollection(pts, facecolors="0.35", edgecolors="0.1", linewidths=0.3))
-    ax.add_patch(_rect(meso.width, meso.height))
+    ax.add_patch(_outline(meso))
     ax.set_xlim(-0.02 * meso.width, 1.02 * meso.width)
     ax.set_ylim(-0.02 * meso.height, 1.02 * meso.height)
     ax.set_aspect("equal")
@@ -37,10 +37,15 @@ def draw_mesostructure(ax, meso: Mesostructure, title: str = "") -> None:
         ax.set_title(title, fontsize=9)
 
 
-def _rect(w: float, h: float):
-    from matplotlib.patches import Rectangle
+def _outline(meso: Mesostructure):
+    """The specimen's outline: its rectangle, or its disk's circle."""
+    from matplotlib.patches import Circle, Rectangle
 
-    return Rectangle((0, 0), w, h, fill=False, edgecolor="k", linewidth=0.8)
+    if meso.shape == "disk":
+        return Circle((0.5 * meso.width, 0.5 * meso.height), 0.5 * meso.width, fill=False,
+                      edgecolor="k", linewidth=0.8)
+    return Rectangle((0, 0), meso.width, meso.height, fill=False, edgecolor="k",
+                     linewidth=0.8)
 
 
 def save_mesostructure(path: str | Path, meso: Mesostructure, title: str = "") -> None:
@@ -129,7 +134,7 @@ def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
         lc = LineCollection(segs[show], array=w[show], cmap="inferno_r", linewidths=1.2)
         lc.set_clim(0, vmax)
         ax.add_collection(lc)
-        ax.add_patch(_rect(meso.width, meso.height))
+        ax.add_patch(_outline(meso))
         ax.set_xlim(0, meso.width)
         ax.set_ylim(0, meso.height)
         ax.set_aspect("equal")

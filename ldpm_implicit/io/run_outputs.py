@@ -16,7 +16,7 @@ ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its
 def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> None:
     """The collections, crack figures and curve measures of a run (stopped or not) in the
     run directory ``rd`` (io.run_dir.RunDir); ``case``: its config.Case."""
-    from .curves import curve_summary, save_curve_png
+    from .curves import curve_columns, curve_summary, save_curve_png
     from .plots import save_cracks
     from .results import write_pvd
 
@@ -31,9 +31,17 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
         write_with(rd.path / "cracks.npz", lambda t: np.savez_compressed(
             t, segments=segs, peak=snap["peak"][2], end=snap["last"][1]))
     if len(rows) > 1:
+        from ..scenes import scene_for
+
         load = case.require_loading()
-        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})")
-        summary.update(curve_summary(rows, case.solver.path.stop_post_peak or 0.2))
+        scene = scene_for(load.kind)
+        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})",
+                       getattr(scene, "curve_plot", None), curve_columns(scene.columns))
+        measures = curve_summary(rows, case.solver.path.stop_post_peak or 0.2)
+        if hasattr(scene, "curve_measures"):
+            measures = scene.curve_measures(measures, rows, load, lattice.width,
+                                            lattice.height)
+        summary.update(measures)
         # the run says where it is not exact (docs/solvers.md, "Step schemes")
         summary["energy_closed"] = abs(summary["energy_residual"]) <= ENERGY_TOLERANCE
         if not summary["energy_closed"]:

@@ -5,15 +5,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 LOADINGS = ("compression", "tension")
-PLATENS = ("bonded", "frictionless")
+PLATENS = ("bonded", "frictionless", "friction")
 
 
 @dataclass(frozen=True)
 class Loading:
-    """kind: compression | tension; platens: bonded | frictionless (see module doc)."""
+    """kind: compression | tension; platens: bonded | frictionless | friction (Coulomb with
+    the coefficient ``friction``, mechanics/contact.py); see the module doc."""
 
     kind: str = "compression"
     platens: str = "frictionless"
+    friction: float = 0.0
 
     @property
     def sign(self) -> float:

@@ -4,8 +4,10 @@ Boundary conditions (docs/theory.md): the bottom platen is fixed; the top platen
 ``-d`` (compression) or ``+d`` (tension) along y, with u = theta = 0. Platen facets are elastic
 (the specimen-platen bond does not fail). ``bonded``: they carry shear (no slip);
 ``frictionless``: their shear stress is zero, the edge cells slide freely along the platens,
-and the horizontal position is fixed by pinning u of the cell nearest the bottom centre.
-The lateral faces are free.
+and the horizontal position is fixed by pinning u of the cell nearest the bottom centre;
+``friction``: Coulomb contact (mechanics/contact.py), pinned the same way. The lateral faces
+are free. A scene may keep the platen facets only under bearing strips
+(tessellation/supports.py) and make them unilateral.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .contact import PlatenContact, platen_contact
 from .facet_law import FacetResponse, FacetState, TensionConstants, facet_response
 from .facet_law import tension_constants as _tension_constants
 from .kinematics import Kinematics, build_kinematics
@@ -35,6 +38,7 @@ class Model:
     top_v_dof: int
     elastic: bool = False          # elastic-only facets (eq 22-23)
     gyration_radius: np.ndarray | None = None   # (n_cells,) mm (``gyration_radii``)
+    contact: PlatenContact | None = None        # unilateral / Coulomb platen points
 
     @property
     def n_dofs(self) -> int:
@@ -42,22 +46,32 @@ class Model:
 
 
 def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = False,
-                volumetric: str = "paper") -> Model:
+                volumetric: str = "paper", pin_at: tuple[float, float] | None = None,
+                unilateral: bool = False) -> Model:
+    """The lattice between its two platens under ``loading``. Platens that let the cells slide
+    (frictionless, friction) pin u of the cell nearest ``pin_at`` (mm; default the bottom
+    face's centre) against the rigid drift; ``unilateral``: no platen facet carries tension
+    (bearings; frictional platens are unilateral in any case)."""
     kin = build_kinematics(lattice, volumetric)
     n = lattice.n_cells
     bottom, top = 3 * n, 3 * (n + 1)
     platen_point = lattice.point_cells[:, 1] < 0
     shear_free = platen_point & (loading.platens == "frictionless")
     prescribed = list(range(bottom, bottom + 3)) + list(range(top, top + 3))
-    if loading.platens == "frictionless":
-        target = np.array([0.5 * lattice.width, 0.0])
+    if loading.platens != "bonded":
+        target = np.array(pin_at if pin_at is not None else (0.5 * lattice.width, 0.0))
         k = int(np.argmin(np.hypot(*(lattice.centres - target).T)))
         prescribed.append(3 * k)
+    contact = None
+    coulomb = loading.platens == "friction"
+    if unilateral or coulomb:
+        contact = PlatenContact(platen_point.copy(),
+                                np.where(platen_point & coulomb, loading.friction, np.nan))
     direction = np.zeros(kin.n_dofs)
     direction[top + 1] = loading.sign
     return Model(kin, params, _tension_constants(params, lattice.lij[kin.point_facet]),
                  platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic,
-                 gyration_radii(lattice))
+                 gyration_radii(lattice), contact)
 
 
 def gyration_radii(lattice) -> np.ndarray:
@@ -102,6 +116,9 @@ def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
         if D is not None:
             D = D.copy()
             D[plat] = el.tangent
+    if model.contact is not None and not model.elastic and np.any(plat):
+        # (an elastic run is linear: its bearings stay in contact and stick)
+        sN, sT, D = platen_contact(p, model.contact, points, eN, eT, state, sN, sT, D)
     free = model.shear_free[points]
     if np.any(free):
         sT = np.where(free, 0.0, sT)

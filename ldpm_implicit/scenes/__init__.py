@@ -3,14 +3,22 @@ gauges, curve columns and stop measures, and reads its own ``[loading]`` table; 
 kind`` picks it from the registry (docs/case_file.md, "Scenes").
 
 A scene is an object with ``kinds`` (the ``[loading] kind`` values it serves) and the methods
-of ``base.Scene``; ``register_scene`` adds one (uniaxial compression and tension are
-registered below; a test or a script can add its own).
+of ``base.Scene``; ``register_scene`` adds one (uniaxial compression and tension, notched
+three-point bending and the splitting of a disk are registered below; a test or a script can
+add its own). Optional hooks a scene may have: ``shapes`` (the specimen shapes it takes,
+default ("rectangle",); splitting: ("disk",)), ``tables`` (further case-file tables its
+``parse`` reads by keyword, e.g. [notch]), ``check`` (its settings against the specimen's size),
+``solver_defaults`` ([solver] keys it sets unless the file does), ``boundary`` (its edit of
+the tessellated lattice: bearings, a notch), ``curve_measures`` (summary.json's measures of
+its curve) and ``curve_plot`` (curve.png's axes).
 """
 
 from __future__ import annotations
 
 from ..errors import registered
 from .base import Scene
+from .bending import THREE_POINT_BENDING, BendingCase
+from .splitting import SPLITTING, SplittingCase
 from .uniaxial import UNIAXIAL, LoadingCase
 
 SCENES: dict[str, Scene] = {}
@@ -29,5 +37,8 @@ def scene_for(kind: str) -> Scene:
 
 
 register_scene(UNIAXIAL)
+register_scene(THREE_POINT_BENDING)
+register_scene(SPLITTING)
 
-__all__ = ["SCENES", "LoadingCase", "Scene", "register_scene", "scene_for"]
+__all__ = ["SCENES", "BendingCase", "LoadingCase", "Scene", "SplittingCase", "register_scene",
+           "scene_for"]

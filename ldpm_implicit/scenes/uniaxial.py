@@ -1,13 +1,14 @@
 """Uniaxial compression and tension of a rectangle between two platens (the paper's scene):
-the top platen loaded along y, the bottom one fixed; platens bonded (no slip) or
-frictionless; the lateral expansion measured on the cells near the two side faces."""
+the top platen loaded along y, the bottom one fixed; platens bonded (no slip), frictionless
+or frictional (Coulomb); the lateral expansion measured on the cells near the two side faces."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import CaseError
 from ..io.curves import SCENE_COLUMNS
 from ..mechanics.loading import LOADINGS, PLATENS, Loading
 from ..mechanics.model import Model, build_model, force_controlled
@@ -21,15 +22,16 @@ from .base import gauge_row, mean_u_difference
 @dataclass(frozen=True)
 class LoadingCase:
     """The case file's [loading] of a uniaxial test: kind compression | tension, platens
-    frictionless | bonded, displacement: magnitude of the top platen's final displacement
-    (mm, > 0; an elastic run's)."""
+    frictionless | bonded | friction (Coulomb, ``friction`` = mu in [0, 1]), displacement:
+    magnitude of the top platen's final displacement (mm, > 0; an elastic run's)."""
 
     kind: str
     platens: str
     displacement: float
+    friction: float = field(default=0.0, metadata={"hash_default": True})
 
     def loading(self) -> Loading:
-        return Loading(self.kind, self.platens)
+        return Loading(self.kind, self.platens, self.friction)
 
 
 def lateral_gauge(lattice: Lattice, band: float) -> np.ndarray:
@@ -56,8 +58,22 @@ class Uniaxial:
         kind = t.choice("kind", LOADINGS)
         platens = t.choice("platens", PLATENS, "frictionless")
         displacement = t.number("displacement", 0.0, lo=0.0, unit="mm")
+        if platens == "friction":
+            friction = t.number("friction", lo=0.0, hi=1.0, unit="(Coulomb coefficient)")
+        elif "friction" in t.data:
+            raise CaseError(f"{t.name('friction')}: only with platens = \"friction\" (here "
+                            f"{platens!r})")
+        else:
+            friction = 0.0
         t.finish()
-        return LoadingCase(kind, platens, displacement)
+        return LoadingCase(kind, platens, displacement, friction)
+
+    def solver_defaults(self, loading: LoadingCase) -> dict:
+        """Tension follows Gutierrez's secant dissipation: on a bonded 50 x 100 mm specimen
+        (3-6 mm, seed 31) the exact form took 113 steps and 56 s (at 1c4ed50 it stopped at
+        step 42 on a wrong branch), the secant one 33 steps and 4.5 s to the same 20 %
+        post-peak, both in balance (peaks 2.86 and 2.83 MPa)."""
+        return {"control": "dissipation_secant"} if loading.kind == "tension" else {}
 
     def model(self, lattice: Lattice, material: Material, loading: LoadingCase,
               elastic: bool = False) -> Model:

@@ -8,7 +8,8 @@ factorization, solves for -r and f_hat):
 - DisplacementControl: the platen displacement increases by tau (g = c.dq - tau, c = the top
   platen's DOF): classical displacement control, which cannot pass a snap-back in it.
 - IndirectControl: g = c.dq - tau on a combination c of DOFs (the specimen's lateral expansion,
-  a crack-opening gauge) that grows monotonically through the snap-back.
+  a crack-opening gauge) that grows monotonically through the snap-back; "cmod" names it on
+  a notched scene, whose gauge is the crack mouth's opening (the laboratory's control).
 - ArcLength (Crisfield): |dq|^2 + psi^2 dl^2 |f_hat|^2 = tau^2 (psi = 0: cylindrical), the root
   nearest the previous increment.
 - dissipation (Verhoosel, Remmers & Gutierrez 2009, the general form): the energy dissipated
@@ -29,9 +30,11 @@ import numpy as np
 
 from .static import solve_free
 
-# the path-following controls (the Newton scheme serves all, IMPL-EX the linear two)
-CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant")
-LINEAR_CONTROLS = ("displacement", "indirect")
+# the path-following controls (the Newton scheme serves all, IMPL-EX the linear ones);
+# "cmod" is the indirect control of a notched scene, its gauge the crack mouth's opening
+CONTROLS = ("displacement", "arc_length", "indirect", "dissipation", "dissipation_secant",
+            "cmod")
+LINEAR_CONTROLS = ("displacement", "indirect", "cmod")
 
 
 class StepFailure(Exception):

@@ -18,7 +18,7 @@ loop they share, with its targets and checkpoints: stepping.py. Energy: energy.p
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import ModuleType
 
 from ..errors import CaseError, registered
@@ -91,6 +91,8 @@ def follow_path(problem: PathProblem, settings: PathSettings | None = None,
     entry = scheme_entry(scheme) if isinstance(scheme, str) else entry_of(scheme)
     own = entry.settings() if isinstance(scheme, str) else scheme
     check_control(entry, settings.control)
+    if settings.control == "cmod":      # the indirect control on the scene's gauge (the CMOD)
+        settings = replace(settings, control="indirect")
     if resume is not None and problem.system.assembler.size > 1:
         raise ValueError("a run on several MPI ranks cannot be resumed (rank-local state)")
     stepper = entry.scheme(problem, settings, own)

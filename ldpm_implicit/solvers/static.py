@@ -120,5 +120,7 @@ def apparent_elastic(lattice, q: np.ndarray, f: np.ndarray, model: Model) -> dic
 
     exx, eyy = slope(x, u), slope(y, v)
     return {"E_apparent": float(stress / strain), "nu_apparent": float(-exx / eyy),
+            # the load point's stiffness, N/mm per mm of thickness (a beam's, a disk's)
+            "stiffness": float(abs(reaction / d)),
             "axial_strain": float(strain), "axial_stress": float(stress),
             "reaction_top": float(reaction), "reaction_bottom": float(f[model.top_v_dof - 3])}

@@ -25,6 +25,11 @@ def tessellate(case: TessellationInputs, meso: Mesostructure, method: str | None
     """The case's tessellation (or ``method``), with its wall time in ``info["time_s"]``."""
     t0 = time.perf_counter()
     method = method or case.tessellation.method
+    if method == "classic" and meso.shape != "rectangle":
+        from ..errors import CaseError
+
+        raise CaseError(f"[tessellation] method = \"classic\": rectangles only (this specimen "
+                        f"is a {meso.shape}); the grid tessellation handles it")
     if method == "classic":
         lattice = classic_tessellation(meso)
     else:

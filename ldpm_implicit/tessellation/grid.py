@@ -79,7 +79,10 @@ def owners(meso: Mesostructure, x: np.ndarray, y: np.ndarray, h: float) -> np.nd
     """Owner of each point: nearest particle boundary inside, outline ids outside."""
     own = np.full(x.shape, -99, dtype=np.int64)
     eps = 1e-9 * max(meso.width, meso.height)
-    own[x < -eps] = LEFT
+    if meso.shape == "disk":     # outside the disk: its free outline (scenes add bearings)
+        own[np.hypot(x - 0.5 * meso.width, y - 0.5 * meso.height) > 0.5 * meso.width + eps] \
+            = LEFT
+    own[(own == -99) & (x < -eps)] = LEFT
     own[x > meso.width + eps] = RIGHT
     own[y < -eps] = BOTTOM
     own[y > meso.height + eps] = TOP
@@ -91,6 +94,14 @@ def owners(meso: Mesostructure, x: np.ndarray, y: np.ndarray, h: float) -> np.nd
     _, idx = tree.query(np.column_stack([x[inside], y[inside]]), workers=-1)
     own[inside] = idx // n_samples
     return own
+
+
+def _disk_tangent(points: np.ndarray, diameter: float):
+    """Point and unit direction of the disk's tangent nearest each of ``points``."""
+    r = 0.5 * diameter
+    d = points - r
+    u = d / np.maximum(np.hypot(*d.T), 1e-300)[:, None]
+    return r + r * u, np.column_stack([-u[:, 1], u[:, 0]])
 
 
 def _outline_line(g: np.ndarray, width: float, height: float):
@@ -169,7 +180,8 @@ def grid_tessellation(meso: Mesostructure, spacing: float,
     xy = np.column_stack([x, y])
     g = _boundary_points(own, xy, nrows, ncols, meso.n)
     lines = _fit_lines(g, meso, W, H)
-    ends, ends_raw, n_trip = _segment_ends(g, lines, h, W, H)
+    disk = meso.shape == "disk"
+    ends, ends_raw, n_trip = _segment_ends(g, lines, h, W, H, disk)
     origin, direction = lines
     pair_lo, pair_hi = g["pair_lo"], g["pair_hi"]
     is_ghost = pair_lo < 0
@@ -202,7 +214,11 @@ def grid_tessellation(meso: Mesostructure, spacing: float,
                    np.abs(((fends[:, 0] - centres[fc[:, 0]]) * fnormal).sum(1)))
     pxy, pn, plen = polyline_points(verts[facet], fnormal)
     pieces = np.stack([verts[facet][:, :-1], verts[facet][:, 1:]], axis=2).reshape(-1, 2, 2)
-    cell_area = cell_areas_from_points(own, x, y, nrows, ncols, W, H, meso.n)
+    if disk:    # the points' array cells, scaled to the disk's area (its outline is curved)
+        cell_area = np.bincount(own[own >= 0], minlength=meso.n) * h * (H / (nrows - 3))
+        cell_area *= meso.specimen_area / cell_area.sum()
+    else:
+        cell_area = cell_areas_from_points(own, x, y, nrows, ncols, W, H, meso.n)
     t2 = time.perf_counter()
     free = is_ghost & (cj != BOTTOM) & (cj != TOP) & (seg_len > 0)
     info = {"n_points": int(len(x)), "n_points_inside": int(np.sum(own >= 0)),
@@ -210,7 +226,8 @@ def grid_tessellation(meso: Mesostructure, spacing: float,
             "pieces": np.concatenate([pieces, ends[free]]),
             "piece_cells": np.concatenate([np.repeat(fc, verts.shape[1] - 1, axis=0),
                                            np.column_stack([ci[free], cj[free]])]),
-            "particle_area": se_area(meso.a, meso.b, meso.m)}
+            "particle_area": se_area(meso.a, meso.b, meso.m), "shape": meso.shape,
+            "specimen_area": meso.specimen_area}
     return Lattice(W, H, centres, cell_area, fc, fends, lij, pxy, pn, plen, "grid", h, info)
 
 
@@ -323,6 +340,10 @@ def _fit_lines(g, meso, W, H):
         direction[few] = np.column_stack([-dc[:, 1], dc[:, 0]]) / np.hypot(*dc.T)[:, None]
     origin = mean.copy()
     gp = lo < 0
+    if meso.shape == "disk":       # every ghost is the circle: its tangent at the mean
+        if np.any(gp):
+            origin[gp], direction[gp] = _disk_tangent(mean[gp], W)
+        return origin, direction
     if np.any(gp):
         o, d = _outline_line(lo[gp], W, H)
         horizontal = d[:, 0] > 0
@@ -332,7 +353,7 @@ def _fit_lines(g, meso, W, H):
     return origin, direction
 
 
-def _segment_ends(g, lines, h, W, H):
+def _segment_ends(g, lines, h, W, H, disk: bool = False):
     """End points: three-owner points projected on the line (met with the outline where the
     third owner is the outline); both projected and raw, and the count of such points."""
     origin, direction = lines
@@ -342,7 +363,7 @@ def _segment_ends(g, lines, h, W, H):
     proj = origin[ti] + ((txy - origin[ti]) * direction[ti]).sum(1)[:, None] * direction[ti]
     out = third < 0
     if np.any(out):
-        o, d = _outline_line(third[out], W, H)
+        o, d = (_disk_tangent(txy[out], W) if disk else _outline_line(third[out], W, H))
         hit = _intersect(origin[ti[out]], direction[ti[out]], o, d)
         # a line meeting the outline at a grazing angle would move the end far away
         ok = np.all(np.isfinite(hit), axis=1)

@@ -58,8 +58,8 @@ def containment(lattice: Lattice, meso: Mesostructure, n_samples: int = 200) -> 
 
 def closure(lattice: Lattice) -> float:
     """sum(facet length x l_ij) / (2 x specimen area): 1 for an affine-exact 2D network."""
-    return float((lattice.facet_length() * lattice.lij).sum()
-                 / (2.0 * lattice.width * lattice.height))
+    area = lattice.info.get("specimen_area", lattice.width * lattice.height)
+    return float((lattice.facet_length() * lattice.lij).sum() / (2.0 * area))
 
 
 def cell_polygons(lattice: Lattice) -> list[np.ndarray]:
