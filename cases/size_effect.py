@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ldpm_implicit import Case, run
+from ldpm_implicit import Case
+from ldpm_implicit.calibration import traced_run
 
 QUICK = {"d_min": 2.0, "d_max": 4.0, "fraction": 0.36, "enlargement": {"absolute": 0.5}}
 FULL = {"d_min": 4.0, "d_max": 10.0, "fraction": 0.36, "grading": "fuller",
@@ -54,23 +55,27 @@ def main(out: str | Path, quick: bool = True) -> dict:
     for D in depths:
         for seed in seeds:
             folder = out / f"D{D:g}_seed{seed}"    # a rerun resumes (or reuses) it
-            res = run(Case.from_dict(beam(D, agg, seed), name=f"beam_D{D:g}_seed{seed}"),
-                      folder, resume=folder.exists())
-            s = res.summary
+            data = beam(D, agg, seed)
+            # a run whose control jumped over the softening is run again under the exact
+            # dissipation control, then under CMOD control (calibration.traced_run)
+            s, _ = traced_run(lambda extra, data=data, name=f"beam_D{D:g}_seed{seed}":
+                              Case.from_dict(data, extra, name=name), folder, resume=True)
             rows.append((D, seed, s["peak_load"], s["nominal_strength"],
-                         s["work_of_fracture"], s["complete"]))
+                         s["work_of_fracture"], s["complete"],
+                         bool(s["work_of_fracture_traced"]), s["control"]))
             print(f"D = {D:g} mm, seed {seed}: P_max = {s['peak_load']:.2f} N/mm, sigma_N = "
                   f"{s['nominal_strength']:.3f} MPa, work of fracture "
-                  f"{s['work_of_fracture']:.4f} N/mm")
+                  f"{s['work_of_fracture']:.4f} N/mm ({s['control']}"
+                  f"{'' if s['work_of_fracture_traced'] else ', not traced'})")
     data = np.array([r[:5] for r in rows], dtype=float)
     means = np.array([data[data[:, 0] == D, 3].mean() for D in depths])
     B_ft, D0 = size_effect_law(np.array(depths), means)
     slope = float(np.log(means[-1] / means[0]) / np.log(depths[-1] / depths[0]))
     with open(out / "size_effect.csv", "w") as fh:
         fh.write("depth_mm,seed,peak_load_N_per_mm,nominal_strength_MPa,"
-                 "work_of_fracture_N_per_mm,complete\n")
-        fh.writelines(f"{D:g},{s},{p:.6g},{sn:.6g},{g:.6g},{c}\n"
-                      for D, s, p, sn, g, c in rows)
+                 "work_of_fracture_N_per_mm,complete,work_traced,control\n")
+        fh.writelines(f"{D:g},{s},{p:.6g},{sn:.6g},{g:.6g},{c},{t},{ctl}\n"
+                      for D, s, p, sn, g, c, t, ctl in rows)
     import matplotlib
 
     matplotlib.use("Agg")

@@ -249,6 +249,16 @@ def cmd_study(args: argparse.Namespace) -> int:
     return 0 if not res.failed else 3
 
 
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    from .calibration import calibrate
+
+    rep = calibrate(args.file, args.output, progress=not args.quiet)
+    print("calibrate: " + ", ".join(f"{k} = {v:.4g}" for k, v in rep["parameters"].items())
+          + f" ({rep['rounds']} rounds, {rep['runs_total']} runs) -> "
+          f"{Path(args.output) / 'material.toml'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ldpm", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -290,6 +300,12 @@ def build_parser() -> argparse.ArgumentParser:
                        help="the Dask scheduler named in this file (dask-scheduler "
                             "--scheduler-file FILE)")
     st.set_defaults(func=cmd_study)
+    c = sub.add_parser("calibrate", help="fit the facet parameters to measured properties, "
+                                         "each measured by a scene's case file")
+    c.add_argument("file", help="calibration file (TOML: [targets], [scenes])")
+    c.add_argument("-o", "--output", required=True, help="output directory")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress")
+    c.set_defaults(func=cmd_calibrate)
     f = sub.add_parser("facet-path", help="drive one facet along a total-strain path")
     f.add_argument("--params", help="parameter file ([material] table; default: Table 1)")
     f.add_argument("--path", required=True, help="CSV with header eps_N,eps_T,eps_V")

@@ -181,10 +181,22 @@ class ThreePointBending:
             "stiffness": float(load[1] / rows[1][1]) if len(rows) > 1 and rows[1][1]
             else None,
             "work_of_fracture": float(work[-1] / ligament),
+            "work_of_fracture_traced": traced(rows, k),
             "work_of_fracture_stop_load_fraction": float(load[-1] / peak) if peak > 0
             else None,
             "ligament": ligament})
         return out
+
+
+def traced(rows, k: int, above: float = 0.2, drop: float = 0.25) -> bool:
+    """Whether the softening after the peak (row ``k``) was followed: no step that dropped
+    the load by more than ``drop`` x the peak from above ``above`` x the peak. A control
+    that jumps from near the peak onto the unloaded branch (seen with dissipation_secant:
+    99 % of the load in one step) skips the work the crack takes: the work of fracture is
+    then not measured."""
+    peak = rows[k][2]
+    return not any(rows[j - 1][2] > above * peak and rows[j - 1][2] - rows[j][2] > drop * peak
+                   for j in range(k + 1, len(rows)))
 
 
 THREE_POINT_BENDING = ThreePointBending()

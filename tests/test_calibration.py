@@ -1,0 +1,88 @@
+"""``ldpm calibrate``: three small scenes' targets met to 3 %, the written material.toml
+reproducing them in a case file that takes it, and one-line errors for a wrong file."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ldpm_implicit import Case, run
+from ldpm_implicit.calibration import calibrate, read_calibration
+from ldpm_implicit.cli import main
+from ldpm_implicit.errors import CaseError
+
+EXAMPLE = Path(__file__).resolve().parents[1] / "cases" / "calibration"
+
+
+def test_calibrate_meets_three_targets_and_its_material_reproduces_them(tmp_path):
+    """The example's targets are 8 % above, 40 % above and 8 % below what Table 1's facets
+    give on its scenes; the fit meets each to 3 % and the tension scene, run again with
+    ``[material] file = material.toml``, gives the calibrated value to the last digits."""
+    src = tmp_path / "cal"
+    shutil.copytree(EXAMPLE, src)
+    assert main(["calibrate", str(src / "calibrate.toml"), "-o", str(tmp_path / "o"),
+                 "-q"]) == 0
+    rep = json.loads((tmp_path / "o" / "calibration.json").read_text())
+    assert rep["met"] and set(rep["targets"]) == {"tensile_strength", "fracture_energy",
+                                                   "compressive_strength"}
+    for t in rep["targets"].values():
+        assert abs(t["achieved"] / t["target"] - 1) <= 0.03
+    assert rep["runs_total"] >= 3 * rep["rounds"]     # (and a rerun under CMOD if one jumped)
+    (src / "tension.toml").write_text((src / "tension.toml").read_text()
+                                      + '\n[material]\nfile = "../o/material.toml"\n')
+    s = run(Case.load(src / "tension.toml"), tmp_path / "again").summary
+    achieved = rep["targets"]["tensile_strength"]["achieved"]
+    assert s["peak_stress"] == pytest.approx(achieved, rel=1e-9)
+
+
+def _file(tmp_path, text: str) -> Path:
+    for name in ("tension", "beam", "compression"):
+        shutil.copy(EXAMPLE / f"{name}.toml", tmp_path / f"{name}.toml")
+    p = tmp_path / "c.toml"
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[targets]\nstrength = 3.0\n[scenes]\nstrength = "tension.toml"\n', "unknown target"),
+    ('[targets]\ntensile_strength = 3.0\n[scenes]\ntensile_strength = "beam.toml"\n',
+     "is measured by kind = 'tension'"),
+    ('[targets]\ntensile_strength = 3.0\nnominal_strength = 3.0\n[scenes]\n'
+     'tensile_strength = "tension.toml"\nnominal_strength = "beam.toml"\n',
+     "already sets sigma_t"),
+    ('[targets]\ntensile_strength = -1.0\n[scenes]\ntensile_strength = "tension.toml"\n',
+     r"\[targets\] tensile_strength = -1.0: must be in"),
+    ('[targets]\ntensile_strength = 3.0\n[scenes]\n', r"\[scenes\] tensile_strength: "
+     "required"),
+    ('[targets]\ntensile_strength = 3.0\n[scenes]\ntensile_strength = "none.toml"\n',
+     "not found"),
+])
+def test_a_wrong_calibration_file_is_one_line(tmp_path, text, message):
+    with pytest.raises(CaseError, match=message):
+        read_calibration(_file(tmp_path, text))
+
+
+def test_a_target_out_of_reach_names_the_bound(tmp_path):
+    """A compressive strength no r_st gives within the rounds allowed: the error says which
+    target missed by how much, and the runs are kept."""
+    p = _file(tmp_path, '[targets]\ncompressive_strength = 500.0\n[scenes]\n'
+              'compressive_strength = "compression.toml"\n[calibrate]\nmax_rounds = 1\n')
+    with pytest.raises(CaseError, match=r"compressive_strength .* against 500 .*max_rounds"):
+        calibrate(p, tmp_path / "o", progress=False)
+    assert (tmp_path / "o" / "calibration.json").exists()
+
+
+def test_a_case_takes_a_material_file(tmp_path):
+    (tmp_path / "m.toml").write_text("[material]\nsigma_t = 4.5\nl_t = 80.0\n")
+    case = EXAMPLE / "tension.toml"
+    text = case.read_text() + '\n[material]\nfile = "m.toml"\nl_t = 60.0\n'
+    (tmp_path / "t.toml").write_text(text)
+    p = Case.load(tmp_path / "t.toml").material.params
+    assert (p.sigma_t, p.l_t) == (4.5, 60.0)      # the keys beside ``file`` win
+    (tmp_path / "bad.toml").write_text("sigma_t = 4.5\n")
+    (tmp_path / "t2.toml").write_text(case.read_text() + '\n[material]\nfile = "bad.toml"\n')
+    with pytest.raises(CaseError, match="one \\[material\\] table"):
+        Case.load(tmp_path / "t2.toml")
