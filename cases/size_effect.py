@@ -45,6 +45,19 @@ def size_effect_law(D: np.ndarray, sigma: np.ndarray) -> tuple[float, float]:
     return float(1.0 / np.sqrt(a)), float(a / b) if b > 0 else float("inf")
 
 
+def save_size_axes(fig, ax, path: Path) -> None:
+    """A size-effect figure's axes labelled and saved (also docs/validation.md's)."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlabel("depth D (mm)")
+    ax.set_ylabel("nominal strength σ_N (MPa)")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
+    plt.close(fig)
+
+
 def main(out: str | Path, quick: bool = True) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -86,13 +99,7 @@ def main(out: str | Path, quick: bool = True) -> dict:
     d = np.geomspace(0.5 * depths[0], 2 * depths[-1], 50)
     ax.loglog(d, B_ft / np.sqrt(1 + d / D0), "-",
               label=f"SEL: B f_t = {B_ft:.2f} MPa, D0 = {D0:.3g} mm")
-    ax.set_xlabel("depth D (mm)")
-    ax.set_ylabel("nominal strength σ_N (MPa)")
-    ax.legend(fontsize=7)
-    ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    fig.savefig(out / "size_effect.png", dpi=150)
-    plt.close(fig)
+    save_size_axes(fig, ax, out / "size_effect.png")
     print(f"d log(sigma_N) / d log(D) = {slope:.3f}; SEL B f_t = {B_ft:.3f} MPa, "
           f"D0 = {D0:.3g} mm")
     return {"slope": slope, "B_ft": B_ft, "D0": D0, "rows": rows}

@@ -233,7 +233,7 @@ def test_disk_elastic_diametral_opening_against_the_closed_form():
 
 
 def test_split_disk_runs_past_its_peak(tmp_path):
-    """The default (secant dissipation) splits a small disk: complete, in balance, and its
+    """The default (IMPL-EX, indirect) splits a small disk: complete, in balance, and its
     f_st = 2 P / (pi D) between 0.4 and 1.2 x the facets' sigma_t (a splitting crack runs
     along the loaded diameter)."""
     text = """seed = 1

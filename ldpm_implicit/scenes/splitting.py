@@ -84,12 +84,12 @@ class Splitting:
                             f"most half the diameter ({0.5 * specimen.width:g} mm)")
 
     def solver_defaults(self, loading: SplittingCase) -> dict:
-        """Newton under the secant dissipation control: on cases/splitting_disk.toml it
-        completes to 20 % post-peak in 56 steps (9.6 s), the first peak 341.8 N/mm; under
-        the indirect control on the diameter the same path to ~340 N/mm rose on past it (the
-        wedges under the strips, the diameter still opening) to 391 N/mm, where its steps
-        stalled (no convergence down to 2e-8 mm)."""
-        return {"control": "dissipation_secant"}
+        """IMPL-EX under the indirect control on the diameter: on three 100 mm disks (4-8 mm,
+        seeds 1-3) it completed all to 20 % post-peak (f_st 2.53, 2.49, 3.03 MPa, 9-13 s);
+        Newton under the secant dissipation stalled after the peak on seeds 2 and 3 and on
+        seed 1 turned down at 342 N/mm where the indirect control's path rose on to a peak
+        of 391 (Newton, stalled after it) and 398 N/mm (IMPL-EX)."""
+        return {"scheme": "implex", "control": "indirect"}
 
     def boundary(self, lattice: Lattice, loading: SplittingCase) -> Lattice:
         strip = loading.strip(lattice.width)

@@ -1,6 +1,6 @@
 """A tessellated specimen's boundary edited for a scene: the platen facets kept only under the
-bearing strips that touch it (supports and load plates of a bent beam, a split disk), and a
-sawn notch cut through the facets.
+bearing strips that touch it (the supports and load plate of a bent beam), platen facets made
+under strips on a free outline (a split disk's), and a sawn notch cut through the facets.
 
 Both work on the facets only: the cells (their areas, masses and outlines) stay as the
 tessellation made them, so that the figures draw the same specimen.
