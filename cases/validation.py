@@ -148,7 +148,6 @@ def methods(out: Path) -> list:
             control = gauge if control == "GAUGE" else control
             over = {"solver.scheme": scheme, "solver.control": control, **extra}
             folder = out / f"{scene.split()[0]}_{k}_{scheme}_{control}"
-            t0 = time.perf_counter()
             s = _run(data, folder, over)
             rows.append({"scene": scene, "scheme": scheme, "control": control,
                          "settings": extra, "status": s["status"], "peak_load": s["peak_load"],
@@ -156,7 +155,7 @@ def methods(out: Path) -> list:
                              "work_of_fracture_stop_load_fraction"),
                          "steps": s["steps"], "factorizations": s.get("factorizations"),
                          "max_out_of_balance": s.get("max_out_of_balance"),
-                         "jumps": s.get("jump_steps"), "wall_s": time.perf_counter() - t0,
+                         "jumps": s.get("jump_steps"), "wall_s": s["wall_time_s"],
                          "stop_reason": s["stop_reason"]})
     return rows
 
