@@ -137,7 +137,7 @@ def write_report(res: dict, out: Path, docs: Path, commit: str) -> None:
           "![size effect](figures/validation_size_effect.png)\n",
           _hoover_reading(t1, t1w, cs, cw, cal), ""]
     p = res["platens"]["ratios"]
-    mu_key = next(k for k in p if k.startswith("friction"))
+    mu_key = next(k for k in p if k.startswith("friction mu"))
     L += ["## 2. Platen friction (van Mier et al. 1997)\n",
           "Compression of 100 mm wide specimens (4–8 mm, 36 %), h/d = 1 and 2, between "
           "frictionless, Coulomb (μ = 0.1) and bonded platens (IMPL-EX under the lateral "
