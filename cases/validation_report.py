@@ -147,7 +147,9 @@ def write_report(res: dict, out: Path, docs: Path, commit: str) -> None:
           "stress–displacement curves of the two heights nearly coincide; with friction the "
           "short specimen is stronger and more ductile.\n",
           f"**Reading.** The ordering is the experiments': without friction the two heights' "
-          f"peaks differ by {p['frictionless'] - 1:+.0%}, with μ = 0.1 the short one is "
+          f"peaks differ by {p['frictionless'] - 1:+.0%} (the experiments: hardly; the "
+          "seeds' scatter is in it, the figure's post-peak curves are not compared by a "
+          f"number here), with μ = 0.1 the short one is "
           f"{p[mu_key] - 1:+.0%} stronger, bonded {p['bonded'] - 1:+.0%}. The standards' "
           "cube-to-cylinder ratio (steel platens, h/d = 1 against 2) is about 1.2–1.25: the "
           f"model's {p[mu_key]:.2f} at μ = 0.1 is above it, and bonded platens (no slip at "
