@@ -35,7 +35,6 @@ again under CMOD control; one that fails again ends the fit with a one-line erro
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import replace
@@ -191,7 +190,7 @@ def calibrate(path: str | Path, out: str | Path, progress: bool = True) -> dict:
         last = (x.copy(), y)
         x = x + step
         for p, v in zip(params, np.exp(x)):
-            _bounded(p, float(v), names[params.index(p)] if p in params else p)
+            _bounded(p, float(v), next(n for n in names if TARGETS[n][2] == p))
     met = all(abs(e) <= spec["tolerance"] for e in errors.values())
     fitted = replace(material, **dict(zip(params, np.exp(x).tolist())))
     report = {"file": str(path), "met": met, "rounds": k,
@@ -209,7 +208,7 @@ def calibrate(path: str | Path, out: str | Path, progress: bool = True) -> dict:
         raise CaseError(f"calibrate: {worst} {achieved[worst]:.4g} against {targets[worst]:.4g} "
                         f"({errors[worst]:+.1%}) after {k} rounds ([calibrate] max_rounds); "
                         f"the runs are in {out / 'runs'}")
-    return json.loads(json.dumps(report))
+    return report
 
 
 def material_toml(p: FacetParams, source: Path) -> str:

@@ -47,6 +47,32 @@ def gauge_row(record, height: float, width: float) -> tuple[float, float, float]
     return (record.displacement / height, record.force / width, record.gauge / width)
 
 
+def load_row(record, height: float, width: float) -> tuple[float, float, float]:
+    """A load scene's curve measures (a beam's, a disk's): the load plate's displacement
+    (mm), its force (N per mm of thickness) and the gauge (mm), as they are."""
+    return (record.displacement, record.force, record.gauge)
+
+
+# curve_summary's measures that speak of a uniaxial stress and strain: a load scene drops them
+UNIAXIAL_MEASURES = ("peak_stress", "strain_at_peak", "E_apparent", "post_peak_energy",
+                     "softening_modulus_lateral", "energy_to_20pct_post_peak",
+                     "reached_20pct_post_peak")
+
+
+def load_measures(measures: dict, rows, keep: tuple[str, ...] = ()) -> tuple[dict, int]:
+    """curve_summary's ``measures`` of a load scene's curve ``rows`` (load_row's columns):
+    without the uniaxial ones (but those in ``keep``), with ``peak_load`` (N/mm) and
+    ``stiffness`` (the first step's secant, N/mm per mm); and the peak's row."""
+    load = [r[2] for r in rows]
+    k = int(np.argmax(load))
+    out = {key: v for key, v in measures.items()
+           if key not in UNIAXIAL_MEASURES or key in keep}
+    out["peak_load"] = float(load[k])
+    out["stiffness"] = (float(load[1] / rows[1][1]) if len(rows) > 1 and rows[1][1]
+                        else None)
+    return out, k
+
+
 def mean_u_difference(centres: np.ndarray, right: np.ndarray, left: np.ndarray,
                       n_cells: int) -> np.ndarray:
     """The (n_dofs,) DOF combination: mean u of the cells ``right`` minus the cells ``left``

@@ -26,6 +26,7 @@ from ..solvers.problem import PathProblem, make_problem
 from ..tessellation.lattice import Lattice
 from ..tessellation.supports import cut_notch, restrict_platens
 from ..tomltable import Table
+from .base import load_measures, load_row
 
 KIND = "three_point_bending"
 NOTCH_WIDTH = 2.0        # mm: a saw cut's width, the default of [notch] width
@@ -157,32 +158,22 @@ class ThreePointBending:
         return make_problem(model, lattice, gauge, gauge, petsc_options,
                             height=lattice.height, width=lattice.height)
 
-    def row(self, record, height: float, width: float) -> tuple[float, float, float]:
-        return (record.displacement, record.force, record.gauge)
+    row = staticmethod(load_row)
 
     def curve_measures(self, measures: dict, rows, loading: BendingCase, width: float,
                        height: float) -> dict:
         """summary.json's measures of a bending run: peak load, nominal strength, work of
         fracture (to where the run stopped, at the load fraction said), in place of the
         uniaxial ones."""
-        load = np.array([r[2] for r in rows])
-        work = np.array([r[5] for r in rows])
-        k = int(np.argmax(load))
-        peak = float(load[k])
+        out, k = load_measures(measures, rows)
+        peak = out["peak_load"]
         ligament = height - loading.notch_depth
-        drop = {"peak_stress", "strain_at_peak", "E_apparent", "post_peak_energy",
-                "softening_modulus_lateral", "energy_to_20pct_post_peak",
-                "reached_20pct_post_peak"}
-        out = {key: v for key, v in measures.items() if key not in drop}
         out.update({
-            "peak_load": peak, "deflection_at_peak": float(rows[k][1]),
-            "cmod_at_peak": float(rows[k][3]),
+            "deflection_at_peak": float(rows[k][1]), "cmod_at_peak": float(rows[k][3]),
             "nominal_strength": 3.0 * peak * loading.span / (2.0 * height**2),
-            "stiffness": float(load[1] / rows[1][1]) if len(rows) > 1 and rows[1][1]
-            else None,
-            "work_of_fracture": float(work[-1] / ligament),
+            "work_of_fracture": float(rows[-1][5] / ligament),
             "work_of_fracture_traced": traced(rows, k),
-            "work_of_fracture_stop_load_fraction": float(load[-1] / peak) if peak > 0
+            "work_of_fracture_stop_load_fraction": float(rows[-1][2] / peak) if peak > 0
             else None,
             "ligament": ligament})
         return out

@@ -21,7 +21,7 @@ from ..solvers.problem import PathProblem, make_problem
 from ..tessellation.lattice import Lattice
 from ..tessellation.supports import add_bearings
 from ..tomltable import Table
-from .base import mean_u_difference
+from .base import load_measures, load_row, mean_u_difference
 
 KIND = "splitting"
 
@@ -106,23 +106,15 @@ class Splitting:
         gauge = diameter_gauge(lattice, band)
         return make_problem(model, lattice, gauge, gauge, petsc_options)
 
-    def row(self, record, height: float, width: float) -> tuple[float, float, float]:
-        return (record.displacement, record.force, record.gauge)
+    row = staticmethod(load_row)
 
     def curve_measures(self, measures: dict, rows, loading: SplittingCase, width: float,
                        height: float) -> dict:
         """summary.json's measures of a splitting run: the peak load and f_st."""
-        load = np.array([r[2] for r in rows])
-        k = int(np.argmax(load))
-        drop = {"peak_stress", "strain_at_peak", "E_apparent", "post_peak_energy",
-                "softening_modulus_lateral", "energy_to_20pct_post_peak"}
-        out = {key: v for key, v in measures.items() if key not in drop}
-        out.update({"peak_load": float(load[k]),
-                    "splitting_strength": 2.0 * float(load[k]) / (np.pi * width),
+        out, k = load_measures(measures, rows, keep=("reached_20pct_post_peak",))
+        out.update({"splitting_strength": 2.0 * out["peak_load"] / (np.pi * width),
                     "displacement_at_peak": float(rows[k][1]),
-                    "opening_at_peak": float(rows[k][3]),
-                    "stiffness": float(load[1] / rows[1][1]) if len(rows) > 1 and rows[1][1]
-                    else None})
+                    "opening_at_peak": float(rows[k][3])})
         return out
 
 

@@ -215,7 +215,7 @@ def grid_tessellation(meso: Mesostructure, spacing: float,
     pxy, pn, plen = polyline_points(verts[facet], fnormal)
     pieces = np.stack([verts[facet][:, :-1], verts[facet][:, 1:]], axis=2).reshape(-1, 2, 2)
     if disk:    # the points' array cells, scaled to the disk's area (its outline is curved)
-        cell_area = np.bincount(own[own >= 0], minlength=meso.n) * h * (H / (nrows - 3))
+        cell_area = counts * h * (H / (nrows - 3))
         cell_area *= meso.specimen_area / cell_area.sum()
     else:
         cell_area = cell_areas_from_points(own, x, y, nrows, ncols, W, H, meso.n)
