@@ -178,12 +178,12 @@ def test_explicit_dynamics_stops_at_max_steps_curve_rows():
     run cut there is the longer run up to that row: what lets a benchmark time an explicit
     run to exactly the row where it passed its peak (benchmarks/acceptance_post_peak.py)."""
     runs = [_follow(SPECIMEN, "explicit_dynamics", stop_post_peak=0.9, max_steps=n)
-            for n in (30, 60)]
-    (short, s30, _), (long, s60, _) = runs
-    assert len(s30) == 30 and len(s60) == 60
+            for n in (20, 40)]
+    (short, s20, _), (long, s40, _) = runs
+    assert len(s20) == 20 and len(s40) == 40
     assert not short.complete and "maximum number of steps" in short.stop_reason
-    assert short.evaluations == 30 * 20
-    assert np.array_equal(s30, s60[:30])
+    assert short.evaluations == 20 * 20
+    assert np.array_equal(s20, s40[:20])
 
 
 def test_a_step_without_equilibrium_takes_a_dynamic_passage(tmp_path):

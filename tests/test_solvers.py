@@ -219,14 +219,15 @@ def test_linearly_implicit_step_solves_the_damped_linear_problem_at_once():
 def test_explicit_softening_peak_within_its_tolerance_of_explicit_dynamics():
     """Newton with explicit softening, against explicit dynamics of the same model (a
     different scheme): the compression peak of a 30 x 60 mm specimen at tolerances 1, 0.5,
-    0.25 % measured 28.02, 27.81, 27.39 MPa against 27.69 (-1.1 .. +1.2 %), and a tighter
-    tolerance takes shorter steps. Since the k_t rule was made continuous (docs/theory.md)
-    the peak no longer converges monotonically in this tolerance (it did: 28.02, 27.61,
-    27.43 before); the convergence test of the study's scheme is in test_schemes.py."""
+    0.25 % measured 28.02, 27.61, 27.43 MPa against 27.71 (+1.1 .. -1.0 %), and a tighter
+    tolerance takes shorter steps. The reference is explicit dynamics converged in its time
+    step: 27.71 MPa at safety 0.5, 0.25 and 0.1 (of 2 / omega_max); at the default 0.8 this
+    26-cell specimen peaks at 27.58 (-0.46 %; the paper specimen within 0.2 % at 0.8 -> 0.3:
+    docs/benchmarks.md). The convergence test of the study's scheme is in test_schemes.py."""
     data = {"seed": 3, "specimen": {"width": 30.0, "height": 60.0},
             "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
     case, lattice, problem = specimen(data)
-    ref = follow(problem, "explicit_dynamics", stop_post_peak=0.9)
+    ref = follow(problem, "explicit_dynamics", stop_post_peak=0.9, safety=0.5)
     problem.destroy()
     reference = ref.peak_force / lattice.width
     peaks, steps = [], []

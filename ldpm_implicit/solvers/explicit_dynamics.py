@@ -9,10 +9,11 @@ of 1e-3 in ``periods_per_permil`` axial periods T = 2 H / c, c = sqrt(E / rho) o
 lattice, t_r = 2 T. Mass-proportional damping C = 2 zeta omega_1 M (omega_1 = 2 pi / T).
 
 Central difference: v(n+1/2) = v(n-1/2) + dt M^-1 (-f_int(q_n) - C v), q(n+1) = q_n + dt
-v(n+1/2), with the facet law evaluated and committed every step. dt = ``safety`` x 2 / w_max,
-w_max^2 <= max_i sum_j |K_ij| / M_i (Gershgorin on M^-1 K with the elastic K). The step's own
-equation holds exactly (``out_of_balance`` = 0); how far from quasi-static the run is shows in
-``kinetic_energy``. Energies: external = stored + dissipated + kinetic + damping work.
+v(n+1/2), with the facet law evaluated and committed every step (compiled:
+mechanics/law_kernel.py). dt = ``safety`` x 2 / w_max, w_max^2 the largest eigenvalue of
+M^-1 K with the elastic K (Lanczos). The step's own equation holds exactly
+(``out_of_balance`` = 0); how far from quasi-static the run is shows in ``kinetic_energy``.
+Energies: external = stored + dissipated + kinetic + damping work.
 """
 
 from __future__ import annotations
@@ -61,8 +62,31 @@ def axial_period(params, height: float, density: float) -> float:
     return 2 * height / np.sqrt(E / density)
 
 
-def _omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
-    """Gershgorin bound of omega_max^2 over the dynamic DOFs (elastic K, serial)."""
+def omega_max(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
+    """omega_max (rad/s) of M^-1 K over the dynamic DOFs ``dyn`` (elastic K, one rank): the
+    largest eigenvalue of M^-1/2 K M^-1/2 by Lanczos (ARPACK, from a fixed start vector so
+    that a run's step does not depend on what ran before it in the process). Softening and
+    crushing only lower the stiffness, so the elastic omega_max bounds the run's. On the
+    paper specimen (seed 1) it is 0.64 x the Gershgorin bound (``omega_gershgorin``): steps
+    1.57 x longer, for 6 ms of Lanczos."""
+    from scipy.sparse import csr_matrix, diags
+    from scipy.sparse.linalg import eigsh
+
+    asm = system.assembler
+    respond(system, np.zeros(system.model.n_dofs))       # the elastic tangent
+    indptr, indices, vals = asm.A.getValuesCSR()
+    K = csr_matrix((vals, indices, indptr), shape=(asm.n_free,) * 2)
+    at = asm.free_index[dyn]
+    s = diags(1.0 / np.sqrt(mass[dyn]))
+    A = s @ K[at][:, at] @ s
+    lam = eigsh(A, k=1, which="LA", tol=1e-8, v0=np.ones(len(dyn)),
+                return_eigenvectors=False)[0]
+    return float(np.sqrt(lam))
+
+
+def omega_gershgorin(system: System, mass: np.ndarray, dyn: np.ndarray) -> float:
+    """Gershgorin bound of omega_max over the dynamic DOFs (elastic K, serial): the
+    relaxation passages' step (``relax``), a bound that needs no eigen-solve."""
     asm = system.assembler
     respond(system, np.zeros(system.model.n_dofs))       # the elastic tangent
     indptr, _, vals = asm.A.getValuesCSR()
@@ -95,7 +119,7 @@ class ExplicitScheme(PeakMixin):
         self.dyn = dyn = asm.free[asm.free != self.driven]
         self.report = problem.reported
         self.masses = masses
-        self.dt = ds.safety * 2.0 / _omega_max(system, masses, dyn)
+        self.dt = ds.safety * 2.0 / omega_max(system, masses, dyn)
         period = axial_period(model.params, height, problem.density)
         self.v0 = 1e-3 * height / (ds.periods_per_permil * period)
         self.t_ramp = 2 * period
@@ -105,6 +129,12 @@ class ExplicitScheme(PeakMixin):
         self.minv = np.zeros(model.n_dofs)
         self.minv[dyn] = 1.0 / masses[dyn]
         self.f_old, _ = respond(system, self.q, "none")
+        # the compiled stress update where it applies: one rank, no contact platens (the
+        # bearing scenes step through the numpy law); numba is loaded here, not on import
+        from ..mechanics.law_kernel import CompiledLaw
+
+        self.law = CompiledLaw(model, asm) if CompiledLaw.supports(model, asm) else None
+        self._stored, self._stored_of = elastic_energy(system, system.state), system.state
         self.energy = Energy(len(system.points))
         self.damping_work = 0.0
         self.records = []
@@ -133,12 +163,17 @@ class ExplicitScheme(PeakMixin):
         self.damping_work += dt * self.c_damp * float(
             np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
         q_new = self.q + dt * v_new
-        f_new, res = respond(system, q_new, "none")
-        lam_old, lam_new = (self.f_old[driven] * f_hat[driven],
-                            f_new[driven] * f_hat[driven])
-        account(self.energy, system, Committed(q_new, lam_new, f_new, res.state), self.q,
-                lam_old, self.f_old, f_hat)
-        system.state = res.state
+        lam_old = self.f_old[driven] * f_hat[driven]
+        if self.law is not None:
+            f_new, state = self.law.respond(q_new, system.state)
+            lam_new = f_new[driven] * f_hat[driven]
+            self._account(q_new, lam_old, lam_new, f_new, state)
+        else:
+            f_new, res = respond(system, q_new, "none")
+            state, lam_new = res.state, f_new[driven] * f_hat[driven]
+            account(self.energy, system, Committed(q_new, lam_new, f_new, state), self.q,
+                    lam_old, self.f_old, f_hat)
+        system.state = state
         self.q, self.v, self.f_old, self.t, self.n = q_new, v_new, f_new, self.t + dt, self.n + 1
         self.track.update(lam_new)       # every explicit step (the loop's: every row)
         d = float(f_hat @ self.q)
@@ -147,6 +182,22 @@ class ExplicitScheme(PeakMixin):
         done = target_reached(self.path, lam_new, self.peak, self.passed_peak, d,
                                     self.height, lateral)
         return lam_new if self.n % self.ds.record_every == 0 or done else None
+
+    def _account(self, q_new, lam_old, lam_new, f_new, state) -> None:
+        """energy.account from the compiled law's work and stored energy terms (the same
+        sums, without evaluating the stored energy of both states again)."""
+        dq = q_new - self.q
+        e, law = self.energy, self.law
+        if self._stored_of is not self.system.state:    # (a restored checkpoint's state)
+            self._stored = elastic_energy(self.system, self.system.state)
+        e.external += 0.5 * (lam_old + lam_new) * float(self.f_hat @ dq)
+        e.internal += 0.5 * float((self.f_old + f_new) @ dq)
+        from ..mechanics.law_kernel import book_dissipation
+
+        book_dissipation(law.work, law.stored, self._stored, state.eps_N, e.tension,
+                         e.compression)
+        self._stored, law.stored = law.stored, self._stored    # (buffers swap: no copy)
+        self._stored_of = state
 
     def commit(self, lam: float) -> StepRecord:
         system, dyn, report = self.system, self.dyn, self.report
@@ -200,7 +251,7 @@ def relax(system: System, q: np.ndarray, f_int: np.ndarray, masses: np.ndarray,
     f_hat = model.load_direction
     driven = int(np.flatnonzero(f_hat)[0])
     dyn = asm.free[asm.free != driven]
-    dt = SAFETY * 2.0 / _omega_max(system, masses, dyn)
+    dt = SAFETY * 2.0 / omega_gershgorin(system, masses, dyn)
     period = axial_period(model.params, height, density)
     c_damp = 2 * damping * (2 * np.pi / period)
     minv = np.zeros(model.n_dofs)
