@@ -1,58 +1,115 @@
-"""The compiled stress update of the explicit step (mechanics/law_kernel.py) against the numpy
-law it restates (model.evaluate, tangent "none") and the energy sums: the same stresses,
-history and energy terms along random strain histories that open, close, crush and unload
-every kind of point."""
+"""The compiled facet law (mechanics/law_kernel.py, what model.evaluate runs) against the numpy
+law it restates (model.evaluate_reference: facet_law.facet_response with the platen
+handling), and the explicit step's compiled strains, force and energy terms against
+respond and energy.account: the same numbers along random strain histories that open,
+close, crush, slip and unload every kind of point, with every tangent, the history free or
+held. Measured: equal to the bit on this machine; asserted to 1e-12 (what another libm's
+sin / exp may move)."""
+
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from support import specimen
 
-from ldpm_implicit.mechanics.law_kernel import CompiledLaw
-from ldpm_implicit.solvers.energy import _point_work, elastic_energy
+from ldpm_implicit.mechanics.contact import PlatenContact
+from ldpm_implicit.mechanics.model import evaluate, evaluate_reference
+from ldpm_implicit.solvers.energy import Committed, Energy, account
+from ldpm_implicit.solvers.explicit_dynamics import CompiledStep
 from ldpm_implicit.solvers.static import respond
 
 CASE = {"seed": 2, "specimen": {"width": 30.0, "height": 40.0},
         "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36}}
+FIELDS = ("eps_N", "eps_T", "eps_N_max", "eps_T_max", "eps_T_slip", "sigma_N", "sigma_T")
+
+
+def _close(a, b, rtol=1e-12):
+    scale = np.abs(a).max() if np.size(a) else 0.0
+    return np.allclose(a, b, rtol=rtol, atol=rtol * scale + 1e-300)
+
+
+def _walk(lattice, n, steps=120, seed=5):
+    """DOF vectors of a random walk whose strains reach ~ +-1e-3, drifting into compression
+    for the first half and out of it after (cracks open and close, shear slips, facets
+    crush where the walk piles up)."""
+    rng = np.random.default_rng(seed)
+    scale = 4e-5 * lattice.height
+    q = np.zeros(n)
+    for step in range(steps):
+        q = q + scale * (rng.standard_normal(n) + 0.3 * (-1.0 if step < steps // 2 else 0.6))
+        yield q
 
 
 @pytest.mark.parametrize("platens, law", [("frictionless", "ldpm"), ("bonded", "ldpm"),
-                                          ("bonded", "elastic")])
+                                          ("bonded", "elastic"), ("friction", "ldpm"),
+                                          ("unilateral", "ldpm")])
 def test_compiled_law_is_the_numpy_law(platens, law):
-    case_data = {**CASE, "material": {"law": law}}
-    _, lattice, problem = specimen(case_data, platens=platens)
+    contact = platens in ("friction", "unilateral")
+    _, lattice, problem = specimen({**CASE, "material": {"law": law}},
+                                   platens="bonded" if contact else platens)
     system = problem.system
-    law_c = CompiledLaw(system.model, system.assembler)
-    rng = np.random.default_rng(5)
-    n = system.model.n_dofs
-    # a random walk of the DOFs whose strains reach ~ +-1e-3 (cracks open and close, shear
-    # slips, facets crush past eps_c1 = 1.2e-2 only where the walk piles up) with a drift
-    # into compression, then unloading, then reversals: every branch of the law
-    scale = 4e-4 * lattice.height / 10
-    q = np.zeros(n)
+    if contact:     # bearings that carry no tension; Coulomb platens (mu = 0.3)
+        m = system.model
+        mu = np.where(m.platen_point, 0.3, np.nan) if platens == "friction" else \
+            np.full(m.kin.n_points, np.nan)
+        system.model = replace(m, contact=PlatenContact(m.platen_point.copy(), mu))
+    model, pts = system.model, system.points
     seen = {"open": 0, "crushed": 0, "closed_after_open": 0, "slipping": 0}
-    for step in range(120):
-        drift = -1.0 if step < 60 else 0.6
-        q = q + scale * (rng.standard_normal(n) + 0.3 * drift)
-        f_np, res = respond(system, q, "none")
-        f_c, new = law_c.respond(q, system.state)
-        for name in ("eps_N", "eps_T", "eps_N_max", "eps_T_max", "eps_T_slip", "sigma_N",
-                     "sigma_T"):
-            a, b = getattr(res.state, name), getattr(new, name)
-            assert np.allclose(a, b, rtol=1e-11, atol=1e-13 * (np.abs(a).max() + 1e-300)), \
-                name
-        assert np.array_equal(res.state.yielded, new.yielded)
-        assert np.allclose(f_np, f_c, rtol=1e-10, atol=1e-12 * np.abs(f_np).max())
-        w = system.model.kin.weight
-        assert np.allclose(law_c.work, _point_work(w, system.state, res.state),
-                           rtol=1e-9, atol=1e-14)
-        assert np.allclose(law_c.stored, elastic_energy(system, res.state), rtol=1e-10,
-                           atol=1e-16)
+    for k, q in enumerate(_walk(lattice, model.n_dofs)):
+        eps = system.assembler.strains(q)
+        for tangent in ("none", "consistent", "secant", "compression"):
+            for frozen in (False, True):
+                held = system.state if not frozen or k % 2 else system.held or system.state
+                a = evaluate_reference(model, eps, held, pts, tangent, frozen)
+                b = evaluate(model, eps, held, pts, tangent, frozen)
+                for name in FIELDS:
+                    assert _close(getattr(a.state, name), getattr(b.state, name)), \
+                        (tangent, frozen, name)
+                assert np.array_equal(a.state.yielded, b.state.yielded)
+                assert _close(a.sigma_N, b.sigma_N) and _close(a.sigma_T, b.sigma_T)
+                if tangent == "none":
+                    assert b.tangent is None
+                else:
+                    assert _close(a.tangent, b.tangent), (tangent, frozen)
+        res = evaluate_reference(model, eps, system.state, pts, "none")
         old = system.state
         seen["open"] += int(np.sum(res.state.eps_N > 0))
         seen["crushed"] += int(np.sum(res.state.yielded & ~old.yielded))
         seen["closed_after_open"] += int(np.sum((old.eps_N > 0) & (res.state.eps_N <= 0)))
         seen["slipping"] += int(np.sum(np.abs(res.state.eps_T_slip - old.eps_T_slip) > 0))
+        plat = model.platen_point
+        if platens == "unilateral":      # measured 845 openings over the walk
+            seen["bearing open"] = seen.get("bearing open", 0) + int(
+                np.sum(plat & (eps[0] > 0) & (res.sigma_N == 0)))
+        if platens == "friction":        # measured 104 points sliding at mu |sigma_N|
+            seen["platen sliding"] = seen.get("platen sliding", 0) + int(np.sum(
+                plat & (res.sigma_T != 0)
+                & np.isclose(np.abs(res.sigma_T), 0.3 * np.abs(res.sigma_N))))
+        system.held = old
         system.state = res.state      # both go on from the numpy law's commit
     problem.destroy()
     if law == "ldpm":
         assert min(seen.values()) > 0, seen
+
+
+def test_compiled_explicit_step_is_respond_and_account():
+    _, lattice, problem = specimen(CASE)
+    system = problem.system
+    f_hat = system.model.load_direction
+    step = CompiledStep(system)
+    e_np, e_c = Energy(len(system.points)), Energy(len(system.points))
+    q_old = np.zeros(system.model.n_dofs)
+    f_old = respond(system, q_old, "none")[0]
+    for q in _walk(lattice, system.model.n_dofs, steps=60):
+        f_np, res = respond(system, q, "none")
+        f_c, new = step.respond(q)
+        assert _close(f_np, f_c, 1e-11)
+        for name in FIELDS:
+            assert _close(getattr(res.state, name), getattr(new, name)), name
+        account(e_np, system, Committed(q, 0.0, f_np, res.state), q_old, 0.0, f_old, f_hat)
+        step.book(e_c, system.state, new)
+        assert _close(e_np.tension, e_c.tension, 1e-10)
+        assert _close(e_np.compression, e_c.compression, 1e-10)
+        system.state, q_old, f_old = res.state, q, f_np
+    assert np.any(e_np.tension != 0) and np.any(e_np.compression != 0)
+    problem.destroy()

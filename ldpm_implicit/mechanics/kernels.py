@@ -5,9 +5,9 @@ matrix's CSR slots took 0.99 ms in numpy on the paper specimen (3184 points: two
 matmuls on axes of 2 and 6, a bincount over 115 000 entries), about 15 % of an IMPL-EX run
 to 20 % post-peak, done once per factorization; this loop takes 0.17 ms
 (benchmarks/bench_assembly.py, docs/benchmarks.md). Compiled once and cached on disk
-(``cache=True``): the first process compiles it (~1.3 s), the next ones load it (~0.2 s);
-numba is imported only where a tangent is first assembled, so an explicit-dynamics run never
-loads it.
+(``cache=True``): the first process compiles it (~1.3 s), the next ones load it (~0.2 s).
+The explicit step's strains, force and energy terms are here too; the facet law's loops are
+law_kernel.py's.
 """
 
 from __future__ import annotations
@@ -36,3 +36,45 @@ def tangent_values(D, B, G, wBt, slot, n_slots):  # pragma: no cover - compiled
                 out[slot[k]] += w0 * M[0, j] + w1 * M[1, j]
                 k += 1
     return out[:n_slots]
+
+
+@njit(cache=True)
+def strains_into(B, G, dofs, q, eN, eT, eV):  # pragma: no cover - compiled
+    """kinematics.point_strains into eN, eT, eV (the explicit step's: 0.03 ms against 0.4
+    in numpy on the paper specimen)."""
+    for p in range(B.shape[0]):
+        a = b = v = 0.0
+        for j in range(6):
+            x = q[dofs[p, j]]
+            a += B[p, 0, j] * x
+            b += B[p, 1, j] * x
+            v += G[p, j] * x
+        eN[p], eT[p], eV[p] = a, b, v
+
+
+@njit(cache=True)
+def force_into(B, dofs, w, sN, sT, f):  # pragma: no cover - compiled
+    """Assembler.internal_force on one rank into f (zeroed here)."""
+    f[:] = 0.0
+    for p in range(B.shape[0]):
+        n, t = w[p] * sN[p], w[p] * sT[p]
+        for j in range(6):
+            f[dofs[p, j]] += B[p, 0, j] * n + B[p, 1, j] * t
+
+
+@njit(cache=True)
+def book_step(w, E0, Ed, ET, old_eN, old_eT, old_sN, old_sT, eN, eT, sN, sT, yielded,
+              stored_old, stored, tension, compression):  # pragma: no cover - compiled
+    """energy.account's per-point terms of one step: each point's trapezoid work less its
+    change of stored energy (energy.elastic_energy, into ``stored``), added to its tension
+    (eps_N > 0) or compression dissipation."""
+    for i in range(w.shape[0]):
+        work = w[i] * 0.5 * ((old_sN[i] + sN[i]) * (eN[i] - old_eN[i])
+                             + (old_sT[i] + sT[i]) * (eT[i] - old_eT[i]))
+        EN = Ed if (yielded[i] and eN[i] <= 0.0) else E0
+        stored[i] = 0.5 * w[i] * (sN[i] ** 2 / EN + sT[i] ** 2 / ET)
+        d = work - (stored[i] - stored_old[i])
+        if eN[i] > 0.0:
+            tension[i] += d
+        else:
+            compression[i] += d

@@ -1,14 +1,14 @@
-"""The facet law's stress update compiled (numba), for the explicit step.
+"""The facet law compiled (numba): ``model.evaluate`` point by point.
 
-An explicit step needs the stresses and the new history at every point and no tangent; in
-numpy that is ~200 array operations over 3 184 points on the paper specimen (1.3 ms, most of
-it the operations' own overhead: the arrays are short), twice the rest of the step. These
-loops are ``facet_law.facet_response(..., tangent="none")`` point by point, with
-``model.evaluate``'s platen handling (platen points elastic, frictionless ones without shear),
-and the step's energy terms: the trapezoid work of each point and its stored energy.
-The numpy law stays the definition: tests/test_law_kernel.py drives both through random
-histories of tension, compression, unloading and crossing eps_N = 0 and asserts that they
-agree to rounding; the equation numbers below are facet_law.py's.
+In numpy the law is ~200 array operations over the points (1.3-1.9 ms on the paper
+specimen's 3 184 points, most of it the operations' own overhead: the arrays are short), the
+largest share of an IMPL-EX or Newton step and twice the rest of an explicit one. These loops
+are ``facet_law.facet_response`` with ``model.evaluate``'s platen handling (platen points
+elastic, frictionless ones without shear, the tangent's floor), operation for operation in
+the same order, so that they give the same numbers to the bit: the numpy law stays the
+definition (it reads like the paper), and tests/test_law_kernel.py drives both through
+random histories of tension, compression, unloading and crossing eps_N = 0 with every
+tangent and asserts that they agree. The equation numbers are facet_law.py's.
 """
 
 from __future__ import annotations
@@ -20,57 +20,144 @@ from numba import njit
 
 from .facet_law import TINY_STRAIN
 
+TANGENTS = {"none": 0, "consistent": 1, "secant": 2, "compression": 3}
 
-def law_constants(p) -> np.ndarray:
-    """FacetParams as the array the kernel reads (its order is ``_unpack``'s)."""
+
+def law_constants(p, floor: float) -> np.ndarray:
+    """FacetParams (and the tangent's floor x E0) as the array the kernels read."""
     return np.array([p.E0, p.alpha, p.sigma_s, p.r_st, p.n_t, p.k_t, p.sigma_c0, p.kappa_c0,
                      p.beta, p.Hc0_ratio, p.kappa_c1, p.kappa_c2, p.Ed_ratio, p.mu_0, p.mu_inf,
-                     p.sigma_N0])
+                     p.sigma_N0, p.alpha * p.E0, floor * p.E0, floor * p.alpha * p.E0,
+                     p.alpha / p.r_st**2])
 
 
 @njit(cache=True, inline="always")
-def _tension_point(c, sigma_t, H_t, eN, eT_total, oeN, oeT, osN, osT, oeNmax, oeTmax, oslip):
-    """(17)-(20), (26)-(31) at one point from its committed state: (sN, sT, eN_max, eT_max,
-    slip)."""
-    E0, a, ss, r_st, n_t, k_t = c[0], c[1], c[2], c[3], c[4], c[5]
+def _sign(x):
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+@njit(cache=True, inline="always")
+def _tension_point(c, tangent, frozen, sigma_t, H_t, eN, eT_total, oeN, oeT, osN, osT,
+                   oeNmax, oeTmax, oslip, D):
+    """(17)-(20), (26)-(31) at one point from its committed state: (sN, sT, eN_max,
+    eT_max, slip); the tangent (1 consistent, 2 secant) into D[:, :2]."""
+    E0, a, ss, n_t, k_t = c[0], c[1], c[2], c[4], c[5]
     was_open = oeN > 0.0
     t_raw = osT + a * E0 * (eT_total - oeT)
     t0 = min(max(t_raw, -ss), ss)
     slip = oslip if was_open else eT_total - t0 / (a * E0)
+    dslip_free = was_open or abs(t_raw) < ss
     eT = eT_total - slip
     eps = math.sqrt(eN * eN + a * eT * eT)                                  # (17)
     aT = abs(eT)
     omega = math.atan2(eN, math.sqrt(a) * aT)                                # (18)
-    eN_max = eN if eN > oeNmax else oeNmax                                   # (28)
-    eT_max = aT if aT > oeTmax else oeTmax
+    grow_N, grow_T = eN > oeNmax, aT > oeTmax
+    if frozen:
+        grow_N = grow_T = False
+    eN_max = eN if grow_N else oeNmax                                        # (28)
+    eT_max = aT if grow_T else oeTmax
     eps_max = math.sqrt(eN_max * eN_max + a * eT_max * eT_max)
-    k = a / r_st**2                                                          # (29)
+    # sigma_0 (29) and H (30) with their derivatives in omega
+    k = c[19]                     # alpha / r_st^2, as facet_law.sigma_0 has it
     s, co = math.sin(omega), math.cos(omega)
-    s0 = 2.0 * sigma_t / (s + math.sqrt(s * s + 4.0 * k * co * co))
-    H = H_t * (2.0 * omega / math.pi) ** n_t                                 # (30)
+    q = math.sqrt(s * s + 4.0 * k * co * co)
+    s0 = 2.0 * sigma_t / (s + q)
+    ds0 = -2.0 * sigma_t * (co + s * co * (1.0 - 4.0 * k) / q) / (s + q) ** 2
+    x = 2.0 * omega / math.pi
+    H = H_t * x**n_t
+    dH = H_t * n_t * x ** (n_t - 1.0) * 2.0 / math.pi if x > 0.0 else 0.0
+    # the boundary (27) and its derivatives in eps_max and omega
     over = eps_max - s0 / E0
-    sbt = s0 * math.exp(-H * (over if over > 0.0 else 0.0) / s0)             # (27)
+    z = over if over > 0.0 else 0.0
+    g = math.exp(-H * z / s0)
+    sbt = s0 * g
+    dz = -ds0 / E0 if over > 0.0 else 0.0
+    dg = g * (-(dH * z + H * dz) / s0 + H * z * ds0 / s0**2)
+    dsbt_dmax = -H * g if over >= 0.0 else 0.0
+    dsbt_dw = ds0 * g + s0 * dg
     threshold = k_t * (eps_max - sbt / E0)
-    e_committed = math.sqrt(oeN * oeN + a * (oeT - oslip) ** 2)
-    closed = eps <= threshold
-    ramp = E0 * (eps - threshold)
-    if (not closed) and was_open and e_committed <= threshold and ramp < sbt:
-        sbt = ramp
+    e_committed = math.sqrt(oeN**2 + a * (oeT - oslip) ** 2)
+    ramped = False
+    if frozen:
+        closed = was_open and e_committed <= threshold
+    else:
+        closed = eps <= threshold
+        ramp = E0 * (eps - threshold)
+        ramped = (not closed) and was_open and e_committed <= threshold and ramp < sbt
+        if ramped:
+            sbt = ramp
     if closed:
         sbt = 0.0
-    s_old = math.sqrt(osN * osN + osT * osT / a) if was_open else 0.0
+    s_old = math.sqrt(osN**2 + osT**2 / a) if was_open else 0.0
     e_old = e_committed if was_open else 0.0
     trial = s_old + E0 * (eps - e_old)
+    on_boundary = trial >= sbt
     sigma = min(sbt, max(0.0, trial))                                        # (26)
-    ratio = E0 if eps <= TINY_STRAIN else sigma / eps
-    return ratio * eN, ratio * a * eT, eN_max, eT_max, slip                  # (19), (20)
+    kf = E0
+    capped = True
+    em_held = 1.0
+    if frozen:
+        held_max = eps_max > TINY_STRAIN
+        em_held = eps_max if held_max else 1.0
+        capped = (not held_max) or sbt >= E0 * em_held
+        kf = E0 if capped else sbt / em_held
+        if on_boundary:
+            sigma = sbt + kf / E0 * (trial - sbt)
+    unstrained = eps <= TINY_STRAIN
+    safe = 1.0 if unstrained else eps
+    ratio = E0 if unstrained else sigma / safe
+    sN, sT = ratio * eN, ratio * a * eT                                      # (19), (20)
+    if tangent == 0:
+        return sN, sT, eN_max, eT_max, slip
+    if tangent == 2:
+        D[0, 0], D[0, 1], D[1, 0], D[1, 1] = ratio, 0.0, 0.0, a * ratio
+        return sN, sT, eN_max, eT_max, slip
+    de0, de1 = eN / safe, a * eT / safe
+    r2 = 1.0 if unstrained else eps * eps
+    sg = _sign(eT)
+    dw0, dw1 = math.sqrt(a) * aT / r2, -math.sqrt(a) * eN * sg / r2
+    em = eps_max if eps_max > 0.0 else 1.0
+    dmax0 = eN_max / em if grow_N else 0.0
+    dmax1 = a * eT_max * sg / em if grow_T else 0.0
+    d_sbt0 = dsbt_dmax * dmax0 + dsbt_dw * dw0
+    d_sbt1 = dsbt_dmax * dmax1 + dsbt_dw * dw1
+    live = 0.0 if closed else 1.0
+    db0, db1 = live * d_sbt0, live * d_sbt1
+    if ramped:
+        db0 = E0 * (de0 - k_t * dmax0) + k_t * d_sbt0
+        db1 = E0 * (de1 - k_t * dmax1) + k_t * d_sbt1
+    es0, es1 = E0 * de0, E0 * de1
+    if frozen:
+        dk0 = 0.0 if capped else db0 / em_held
+        dk1 = 0.0 if capped else db1 / em_held
+        db0 = db0 * (1.0 - kf / E0) + (kf / E0) * es0 + ((trial - sbt) / E0) * dk0
+        db1 = db1 * (1.0 - kf / E0) + (kf / E0) * es1 + ((trial - sbt) / E0) * dk1
+    if on_boundary:
+        ds_0, ds_1 = db0, db1
+    elif trial > 0.0:
+        ds_0, ds_1 = es0, es1
+    else:
+        ds_0, ds_1 = 0.0, 0.0
+    dir0, dir1 = eN / safe, a * eT / safe
+    D[0, 0] = dir0 * ds_0 + ratio - ratio * dir0 * de0
+    D[0, 1] = dir0 * ds_1 - ratio * dir0 * de1
+    D[1, 0] = dir1 * ds_0 - ratio * dir1 * de0
+    D[1, 1] = dir1 * ds_1 + a * ratio - ratio * dir1 * de1
+    if unstrained:
+        D[0, 0], D[0, 1], D[1, 0], D[1, 1] = E0, 0.0, 0.0, a * E0
+    free = 1.0 if dslip_free else 0.0
+    D[0, 1] *= free
+    D[1, 1] *= free
+    return sN, sT, eN_max, eT_max, slip
 
 
 @njit(cache=True, inline="always")
-def _compression_point(c, sigma_t, H_t, eN, eT, eV, oeN, oeT, osN, osT, oeNmax, oeTmax,
-                       oyield, oslip):
-    """(32)-(42) at one point from its committed state: (sN, sT, yielded, slip)."""
-    E0, a, sc0, kc0, beta = c[0], c[1], c[6], c[7], c[8]
+def _compression_point(c, tangent, frozen, sigma_t, H_t, eN, eT, eV, oeN, oeT, osN, osT,
+                       oeNmax, oeTmax, oyield, oslip, D, Dt):
+    """(32)-(42) at one point from its committed state: (sN, sT, yielded, slip); the
+    tangent (1 consistent, 2 secant) into D (Dt: a scratch 2 x 3 for the tensile
+    branch's)."""
+    E0, sc0, kc0, beta = c[0], c[6], c[7], c[8]
     Hc0_ratio, kc1, kc2, Ed_ratio = c[9], c[10], c[11], c[12]
     mu_0, mu_inf, sN0, ss = c[13], c[14], c[15], c[2]
     eps_c0 = sc0 / E0                                                        # (35)
@@ -78,145 +165,127 @@ def _compression_point(c, sigma_t, H_t, eN, eT, eV, oeN, oeT, osN, osT, oeNmax, 
     eps_D = eN - eV
     y = -(eV + beta * eps_D)                                                 # (34)
     g = 1e-2 * eps_c0
-    v = eV if eV < -g else -g
+    v_comp = eV < -g
+    v = eV if v_comp else -g
     r = eps_D / v
-    Hc = Hc0_ratio * E0 / (1.0 + kc2 * max(r - kc1, 0.0))                    # (38)
+    dr0 = 1.0 / v
+    dr1 = -1.0 / v - (eps_D / v**2 if v_comp else 0.0)
+    Hc0 = Hc0_ratio * E0
+    excess = max(r - kc1, 0.0)
+    Hc = Hc0 / (1.0 + kc2 * excess)                                          # (38)
+    dHc_dr = -Hc0 * kc2 / (1.0 + kc2 * excess) ** 2 if r > kc1 else 0.0
     sc1 = sc0 + (eps_c1 - eps_c0) * Hc                                       # (39)
-    if y <= eps_c1:                                                          # (33)
-        sbc = sc0 + max(y - eps_c0, 0.0) * Hc
-    else:
-        sbc = sc1 * math.exp(min((y - eps_c1) * Hc / sc1, 500.0))
+    lin = y <= eps_c1
+    eu = 1.0 if lin else math.exp(min((y - eps_c1) * Hc / sc1, 500.0))
+    sbc = sc0 + max(y - eps_c0, 0.0) * Hc if lin else sc1 * eu               # (33)
     was_closed = oeN <= 0.0
     E = Ed_ratio * E0 if oyield else E0
     trial_N = osN + E * (eN - oeN) if was_closed else E0 * eN
-    yielded = oyield or trial_N < -sbc
+    crushed = trial_N < -sbc
+    yielded = oyield or crushed
     sN = max(-sbc, min(0.0, trial_N))                                        # (32)
-    ET = a * E0
+    ET = c[16]
+    dtrial = ET
     if was_closed:
         trial_T = osT + ET * (eT - oeT)                                      # (40)
     else:   # from the tensile branch's shear at eps_N = 0 (continuous across it)
-        trial_T = _tension_point(c, sigma_t, H_t, 0.0, eT, oeN, oeT, osN, osT, oeNmax,
-                                 oeTmax, oslip)[1]
-    sbs = max(ss + (mu_0 - mu_inf) * sN0 * (1.0 - math.exp(sN / sN0)) - mu_inf * sN,
-              0.0)                                                           # (42)
-    sT = math.copysign(sbs, trial_T) if abs(trial_T) > sbs else trial_T     # (41)
-    return sN, sT, yielded, eT - sT / ET
-
-
-@njit(cache=True, inline="always")
-def _stored_modulus(c, yielded, eN):
-    """The normal modulus of the stored energy (energy.elastic_energy): E_d once yielded and
-    closed, else E0."""
-    return c[12] * c[0] if (yielded and eN <= 0.0) else c[0]
+        trial_T = _tension_point(c, 1 if tangent != 0 else 0, frozen, sigma_t, H_t, 0.0,
+                                 eT, oeN, oeT, osN, osT, oeNmax, oeTmax, oslip, Dt)[1]
+        if tangent != 0:
+            dtrial = Dt[1, 1]
+    e = math.exp(sN / sN0)
+    sbs = max(ss + (mu_0 - mu_inf) * sN0 * (1.0 - e) - mu_inf * sN, 0.0)     # (42)
+    dbs = -(mu_0 - mu_inf) * e - mu_inf
+    sliding = abs(trial_T) > sbs
+    sT = _sign(trial_T) * sbs if sliding else trial_T                        # (41)
+    slip = eT - sT / ET
+    if tangent == 0:
+        return sN, sT, yielded, slip
+    D[:, :] = 0.0
+    if tangent == 2:
+        D[0, 0], D[1, 1] = E, ET
+        return sN, sT, yielded, slip
+    if lin:
+        ds_dy = Hc if y > eps_c0 else 0.0
+        ds_dH = max(y - eps_c0, 0.0)
+    else:
+        ds_dy = Hc * eu
+        du_dH = (y - eps_c1) * (sc1 - Hc * (eps_c1 - eps_c0)) / sc1**2
+        ds_dH = (eps_c1 - eps_c0) * eu + sc1 * eu * du_dH
+    dN = ds_dy * -beta + ds_dH * dHc_dr * dr0
+    dV = ds_dy * -(1.0 - beta) + ds_dH * dHc_dr * dr1
+    dN_de = (dN if crushed else 0.0) * -1.0
+    dN_dv = (dV if crushed else 0.0) * -1.0
+    if trial_N <= 0.0 and not crushed:        # at eps_N = 0 from rest: elastic
+        dN_de = E if was_closed else E0
+    D[0, 0], D[0, 2] = dN_de, dN_dv
+    slope = _sign(trial_T) * (dbs if sbs > 0.0 else 0.0)
+    if sliding:
+        D[1, 0], D[1, 2] = slope * dN_de, slope * dN_dv
+    else:
+        D[1, 1] = dtrial
+    return sN, sT, yielded, slip
 
 
 @njit(cache=True)
-def stress_update(c, sigma_t, H_t, eN, eT, eV, old_eN, old_eT, old_sN, old_sT, old_eNmax,
-                  old_eTmax, old_yield, old_slip, platen, shear_free, elastic, w,
-                  out_sN, out_sT, out_eNmax, out_eTmax, out_yield, out_slip, work,
-                  stored):  # pragma: no cover - compiled
-    """The law at every point (``elastic``: (22)-(23) only), platen points elastic (their
-    history still the law's, as model.evaluate keeps it), shear-free points without shear.
-    Writes the new stresses and history into ``out_*``, each point's trapezoid work
-    w (s_old + s_new) . d eps / 2 into ``work`` and its stored energy into ``stored``."""
-    E0, a = c[0], c[1]
-    ET = a * E0
+def evaluate_points(c, tangent, frozen, elastic, sigma_t, H_t, eN, eT, eV, o_eN, o_eT,
+                    o_sN, o_sT, o_eNmax, o_eTmax, o_yield, o_slip, platen, shear_free,
+                    unilateral, mu, sN_out, sT_out, eNmax_out, eTmax_out, yield_out,
+                    slip_out, D):  # pragma: no cover - compiled
+    """model.evaluate: the law at every point (``elastic``: (22)-(23) only), platen points
+    elastic (their history the law's, as model.evaluate keeps it), then the contact laws
+    (contact.platen_contact: ``unilateral`` points carry no tension, where ``mu`` is finite
+    Coulomb friction from the committed shear), shear-free points without shear, the
+    tangent's floor (codes: TANGENTS)."""
+    E0, ET = c[0], c[16]
+    Dt = np.zeros((2, 3))
     for i in range(eN.shape[0]):
-        eNmax, eTmax, yld, slip = old_eNmax[i], old_eTmax[i], old_yield[i], old_slip[i]
+        Di = D[i if tangent != 0 else 0]      # (no tangent: D is one scratch row)
+        eNmax, eTmax, yld, slip = o_eNmax[i], o_eTmax[i], o_yield[i], o_slip[i]
         if elastic:
-            sN, sT = E0 * eN[i], ET * eT[i]
+            sN, sT = E0 * eN[i], ET * eT[i]                                  # (22), (23)
+            if tangent != 0:
+                Di[:, :] = 0.0
+                Di[0, 0], Di[1, 1] = E0, ET
         elif eN[i] > 0.0:
+            law = 0 if tangent == 3 else tangent
+            if tangent != 0:
+                Di[:, :] = 0.0
             sN, sT, eNmax, eTmax, slip = _tension_point(
-                c, sigma_t[i], H_t[i], eN[i], eT[i], old_eN[i], old_eT[i], old_sN[i],
-                old_sT[i], old_eNmax[i], old_eTmax[i], old_slip[i])
+                c, law, frozen, sigma_t[i], H_t[i], eN[i], eT[i], o_eN[i], o_eT[i], o_sN[i],
+                o_sT[i], o_eNmax[i], o_eTmax[i], o_slip[i], Di)
         else:
+            law = 1 if tangent == 3 else tangent
             sN, sT, yld, slip = _compression_point(
-                c, sigma_t[i], H_t[i], eN[i], eT[i], eV[i], old_eN[i], old_eT[i], old_sN[i],
-                old_sT[i], old_eNmax[i], old_eTmax[i], old_yield[i], old_slip[i])
+                c, law, frozen, sigma_t[i], H_t[i], eN[i], eT[i], eV[i], o_eN[i], o_eT[i],
+                o_sN[i], o_sT[i], o_eNmax[i], o_eTmax[i], o_yield[i], o_slip[i], Di, Dt)
         if platen[i] and not elastic:
             sN, sT = E0 * eN[i], ET * eT[i]
+            if tangent != 0:
+                Di[:, :] = 0.0
+                Di[0, 0], Di[1, 1] = E0, ET
+        if not elastic and unilateral[i] and eN[i] > 0.0:
+            sN, sT = 0.0, 0.0
+            if tangent != 0:
+                Di[:, :] = 0.0
+        elif not elastic and not math.isnan(mu[i]):
+            trial = o_sT[i] + ET * (eT[i] - o_eT[i])
+            pressed = sN < 0.0
+            limit = mu[i] * (-sN if pressed else 0.0)
+            if abs(trial) > limit:      # (at rest, trial = limit = 0: sticking)
+                sT = _sign(trial) * limit
+                if tangent != 0:
+                    dN = Di[0, 0] if pressed else 0.0
+                    Di[1, :] = 0.0
+                    Di[1, 0] = -mu[i] * _sign(trial) * dN
+            else:
+                sT = trial
         if shear_free[i]:
             sT = 0.0
-        out_sN[i], out_sT[i] = sN, sT
-        out_eNmax[i], out_eTmax[i], out_yield[i], out_slip[i] = eNmax, eTmax, yld, slip
-        work[i] = w[i] * 0.5 * ((old_sN[i] + sN) * (eN[i] - old_eN[i])
-                                + (old_sT[i] + sT) * (eT[i] - old_eT[i]))
-        EN = _stored_modulus(c, yld, eN[i])
-        stored[i] = 0.5 * w[i] * (sN * sN / EN + sT * sT / ET)
-
-
-@njit(cache=True)
-def strains(B, G, dofs, q, eN, eT, eV):  # pragma: no cover - compiled
-    """kinematics.point_strains into eN, eT, eV."""
-    for p in range(B.shape[0]):
-        a = b = v = 0.0
-        for j in range(6):
-            x = q[dofs[p, j]]
-            a += B[p, 0, j] * x
-            b += B[p, 1, j] * x
-            v += G[p, j] * x
-        eN[p], eT[p], eV[p] = a, b, v
-
-
-@njit(cache=True)
-def internal_force(B, dofs, w, sN, sT, f):  # pragma: no cover - compiled
-    """Assembler.internal_force on one rank into f (zeroed here)."""
-    f[:] = 0.0
-    for p in range(B.shape[0]):
-        n, t = w[p] * sN[p], w[p] * sT[p]
-        for j in range(6):
-            f[dofs[p, j]] += B[p, 0, j] * n + B[p, 1, j] * t
-
-
-class CompiledLaw:
-    """``respond(system, q, "none")`` and the step's energy terms for one-rank models without
-    contact laws (``supports``), on buffers allocated once."""
-
-    def __init__(self, model, assembler):
-        if not self.supports(model, assembler):
-            raise ValueError("the compiled law needs one rank and no contact platens")
-        self.model, self.asm = model, assembler
-        self.c = law_constants(model.params)
-        self.B, self.G, self.dofs, self.w = assembler._B, assembler._G, assembler._dofs, \
-            assembler._w
-        self.sigma_t, self.H_t = model.const.sigma_t, model.const.H_t
-        self.platen, self.shear_free = model.platen_point, model.shear_free
-        P = len(self.w)
-        self.eps = tuple(np.empty(P) for _ in range(3))
-        self.f = np.empty(model.n_dofs)
-        self.work, self.stored = np.empty(P), np.empty(P)
-
-    @staticmethod
-    def supports(model, assembler) -> bool:
-        return assembler.size == 1 and model.contact is None
-
-    def respond(self, q: np.ndarray, old):
-        """(internal force (a copy), new FacetState) at q from the committed ``old``; the
-        points' work over old -> new and their stored energy are left in ``work`` and
-        ``stored``."""
-        from .facet_law import FacetState
-
-        eN, eT, eV = self.eps
-        strains(self.B, self.G, self.dofs, q, eN, eT, eV)
-        P = len(eN)
-        new = FacetState(eN.copy(), eT.copy(), np.empty(P), np.empty(P), np.empty(P),
-                         np.empty(P), np.empty(P, bool), np.empty(P))
-        stress_update(self.c, self.sigma_t, self.H_t, eN, eT, eV, old.eps_N, old.eps_T,
-                      old.sigma_N, old.sigma_T, old.eps_N_max, old.eps_T_max, old.yielded,
-                      old.eps_T_slip, self.platen, self.shear_free, self.model.elastic,
-                      self.w, new.sigma_N, new.sigma_T, new.eps_N_max, new.eps_T_max,
-                      new.yielded, new.eps_T_slip, self.work, self.stored)
-        internal_force(self.B, self.dofs, self.w, new.sigma_N, new.sigma_T, self.f)
-        return self.f.copy(), new
-
-
-@njit(cache=True)
-def book_dissipation(work, stored_new, stored_old, eN, tension, compression):
-    """energy._book_dissipation from the kernel's terms: each point's work less its change
-    of stored energy, added to its tension (eps_N > 0) or compression sum."""
-    for i in range(work.shape[0]):
-        d = work[i] - (stored_new[i] - stored_old[i])
-        if eN[i] > 0.0:
-            tension[i] += d
-        else:
-            compression[i] += d
+            if tangent != 0:
+                Di[1, :] = 0.0
+        if tangent != 0 and not elastic:
+            Di[0, 0] += c[17]
+            Di[1, 1] += c[18]
+        sN_out[i], sT_out[i] = sN, sT
+        eNmax_out[i], eTmax_out[i], yield_out[i], slip_out[i] = eNmax, eTmax, yld, slip
