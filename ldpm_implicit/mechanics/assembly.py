@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .kinematics import Kinematics, point_strains
+from .kinematics import Kinematics
 
 
 def _petsc():
@@ -116,8 +116,13 @@ class Assembler:
     def strains(self, q: np.ndarray):
         """(eps_N, eps_T, eps_V) at this rank's points: Kinematics.strains(q, points), the
         same numbers, from the operators gathered once (gathering them at every call took a
-        third of its time; it runs a few times a step)."""
-        return point_strains(self._B, self._G, self._dofs, q)
+        third of its time; it runs a few times a step), in a compiled loop (kernels.py: the
+        same sums in the same order, 0.02 ms against numpy's 0.36 on the paper specimen)."""
+        from .kernels import strains_into
+
+        eps = tuple(np.empty(len(self._w)) for _ in range(3))
+        strains_into(self._B, self._G, self._dofs, np.ascontiguousarray(q, dtype=float), *eps)
+        return eps
 
     # ------------------------------------------------------------------ force
     def internal_force(self, sigma_N: np.ndarray, sigma_T: np.ndarray,
@@ -127,10 +132,16 @@ class Assembler:
         gradient of any per-point function of (eps_N, eps_T, eps_V) with those partials."""
         PETSc = _petsc()
         B, w = self._B, self._w
-        fe = B[:, 0, :] * (w * sigma_N)[:, None] + B[:, 1, :] * (w * sigma_T)[:, None]
-        if sigma_V is not None:
+        if sigma_V is None:     # (compiled: the bincount's sums in its order, 10 x faster)
+            from .kernels import force_into
+
+            local = np.empty(self.kin.n_dofs)
+            force_into(B, self._dofs, w, np.ascontiguousarray(sigma_N, dtype=float),
+                       np.ascontiguousarray(sigma_T, dtype=float), local)
+        else:
+            fe = B[:, 0, :] * (w * sigma_N)[:, None] + B[:, 1, :] * (w * sigma_T)[:, None]
             fe += self._G * (w * sigma_V)[:, None]
-        local = np.bincount(self._dofs.ravel(), fe.ravel(), self.kin.n_dofs)
+            local = np.bincount(self._dofs.ravel(), fe.ravel(), self.kin.n_dofs)
         if self.size == 1:
             return local        # (the sum over ranks below is this, at a third of the cost)
         touched = np.flatnonzero(local)
