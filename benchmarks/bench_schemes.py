@@ -30,7 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from acceptance_post_peak import row_past_peak  # noqa: E402
 
-from ldpm_implicit.config import read_case  # noqa: E402
+from ldpm_implicit.config import Case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
@@ -67,7 +67,8 @@ def run(lattice, case, settings: PathSettings, own) -> dict:
 def specimen():
     """The benchmark's case, its lattice and the settings every row starts from (lateral
     control, to 0.9 x the peak after it)."""
-    case = read_case(ROOT / "cases" / "paper_circles.toml")
+    case = Case.load(ROOT / "cases" / "paper_circles.toml",
+                     {"loading.kind": "compression", "loading.platens": "frictionless"})
     lattice = tessellate(case, generate_mesostructure(case)[0])
     return case, lattice, PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
 

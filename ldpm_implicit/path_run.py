@@ -223,6 +223,11 @@ def _summary(head: dict, status: str, error: str | None, res, rows: list, system
         summary.update({"status": "failed", "complete": False,
                         "stop_reason": f"step {bad}: non-finite values in the curve"})
     summary["solver"] = system.solver.description     # as it ended (a fallback: said)
+    # the factorizations PETSc made (``factorizations`` counts the matrices a scheme built:
+    # the same with a direct solve; fewer with a kept factorization) and the Krylov
+    # iterations on a kept one, in this process (a resumed run counts from its resumption)
+    summary["lu_factorizations"] = system.solver.factorizations
+    summary["krylov_iterations"] = system.solver.krylov_iterations
     if system.solver.fallback_note:
         summary["failures"].insert(0, system.solver.fallback_note)
     return summary

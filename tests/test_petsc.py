@@ -70,3 +70,75 @@ def test_default_lu_falls_back_to_a_pivoting_package_and_says_so():
     with pytest.raises(SolverError):
         chosen.solve(b, x)
     chosen.destroy()
+
+
+def _laplacian(n: int, shift: float = 0.0):
+    from petsc4py import PETSc
+
+    A = PETSc.Mat().createAIJ([n, n], nnz=3)
+    for i in range(n):
+        A.setValue(i, i, 2.0 + shift)
+        if i > 0:
+            A.setValue(i, i - 1, -1.0)
+        if i < n - 1:
+            A.setValue(i, i + 1, -1.0)
+    A.assemble()
+    return A
+
+
+def test_a_kept_factorization_serves_nearby_matrices_and_is_refreshed_past_its_lag():
+    """-ldpm_lag_iterations N: GMRES on the LU of an earlier matrix; a matrix a few entries
+    away is solved on it in a few iterations (no new factorization), one far away takes a
+    new factorization when N iterations are not enough; every answer to 1e-9."""
+    import pytest
+    from petsc4py import PETSc
+
+    from ldpm_implicit.errors import OptionsError
+    from ldpm_implicit.solvers.linear import LinearSolver
+
+    n = 400
+    A = _laplacian(n)
+    solver = LinearSolver(A, {"lag_iterations": "8"}, prefix="kept_test_")
+    assert "factorization kept up to 8 iterations" in solver.description
+    rng = np.random.default_rng(0)
+    x_exact = rng.standard_normal(n)
+
+    def solve():
+        b, x = A.createVecLeft(), A.createVecRight()
+        A.mult(PETSc.Vec().createWithArray(x_exact), b)
+        its = solver.solve(b, x)
+        assert np.allclose(x.getArray(), x_exact, rtol=1e-8, atol=1e-8)
+        return its
+
+    assert solve() <= 1 and solver.factorizations == 1
+    for i in (17, 200, 301):               # three entries moved: a rank-3 change
+        A.setValue(i, i, 2.5)
+    A.assemble()
+    its = solve()
+    assert solver.factorizations == 1 and 1 < its <= 8
+    A.shift(0.7)        # every diagonal entry: beyond 8 iterations from the kept LU
+    A.assemble()
+    solve()
+    assert solver.factorizations == 2
+    solver.destroy()
+    with pytest.raises(OptionsError, match="lag_iterations"):
+        LinearSolver(_laplacian(10), {"lag_iterations": "-1"}, prefix="kept_bad_")
+    with pytest.raises(OptionsError, match="lag_iterations"):
+        LinearSolver(_laplacian(10), {"lag_iterations": "many"}, prefix="kept_bad2_")
+
+
+def test_the_direct_default_counts_one_factorization_a_matrix():
+    from ldpm_implicit.solvers.linear import LinearSolver
+
+    A = _laplacian(50)
+    solver = LinearSolver(A, prefix="count_test_")
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.set(1.0)
+    for _ in range(3):
+        solver.solve(b, x)
+    assert solver.factorizations == 1
+    A.shift(0.1)
+    A.assemble()
+    solver.solve(b, x)
+    assert solver.factorizations == 2
+    solver.destroy()

@@ -240,22 +240,26 @@ def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=N
     q, lam, f, res, err = trial.q, trial.lam, trial.f_int, trial.res, trial.err
     best = (q, lam, f, res, err)
     n = 0
+    keep = ix.corrections_matrix == "step"
     # the law at the iterate with the tangent linear_law reads (``law_at``: linear_step's
-    # response has it)
-    law = res if res.tangent is not None else law_at(system, q)[1]
+    # response has it); the step's matrix kept needs none
+    law = None if keep else res if res.tangent is not None else law_at(system, q)[1]
+    db = None
     for _ in range(ix.corrections):
-        _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
-        asm.tangent(S)
-        n += 1
+        if not keep or db is None:
+            if not keep:
+                _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
+                asm.tangent(S)
+                n += 1
+            db = solve_free(system, fh)      # (with the matrix kept: the same each time)
         da = solve_free(system, lam * fh - f[free])
-        db = solve_free(system, fh)
         dl = bordered_load(c, 0.0, da, db)
         q = q.copy()
         q[free] += da + dl * db
         lam = lam + dl
         # evaluated once for both this iterate's check and the next iteration's matrix (the
         # law's cost is most of an iteration's)
-        f, res = law_at(system, q)
+        f, res = respond(system, q, "none") if keep else law_at(system, q)
         law = res
         err = out_of_balance(f[free] - lam * fh, lam, scale, floor, weight)
         if not np.isfinite(err):

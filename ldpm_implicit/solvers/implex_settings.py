@@ -29,7 +29,12 @@ class Settings(Checked):
     max_growth: float = setting(50.0, lo=1.0, hi=1e6,
                                 doc="a step at most this x the control's first")
     corrections: int = setting(3, lo=0, hi=100,
-                               doc="secant iterations on the full law (a factorization each)")
+                               doc="secant iterations on the full law (a factorization "
+                                   "each, unless corrections_matrix = \"step\")")
+    corrections_matrix: str = setting("iterate", choices=("iterate", "step"),
+                                      doc="the corrections' matrix: the iterate's (refactored), "
+                                          "or the step's factorization kept (\"Corrections on "
+                                          "the step's matrix\")")
     correct_above: float = setting(0.003, lo=0.0, hi=0.5,
                                    doc="... where a step's out-of-balance is over this")
     correct_after_jump: bool = setting(False, doc="... also on a step after a marked one")

@@ -30,6 +30,15 @@ PETSC_INPUT_ERRORS = {86: "a type unknown to this PETSc build",
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
 SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
+# a factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
+# matrix, refactored when a solve takes more than ``-ldpm_lag_iterations``) is off by
+# default at every size: IMPL-EX's matrices change too much between its solves (on the
+# paper specimen 1843 factorizations for 1934 matrices, 2.3 x the direct run's time; at
+# 4 x its area 1247 for 1414, 2.4 x; GMRES + GAMG to the peak alone 2.5 x the direct
+# run to 20 % post-peak): docs/benchmarks.md, "Linear solves by size"
+KEEP_ABOVE = None            # unknowns above which it would be the default (none measured)
+LAG_ITERATIONS = 12
+KEPT_RTOL = 1e-9             # GMRES's relative residual on a kept factorization
 
 
 def options_left(prefix: str = PREFIX) -> list[str]:
@@ -100,17 +109,40 @@ class LinearSolver:
         # the pivoting package
         chosen = any(k in (options or {}) or db.hasName(prefix + k)
                      for k in ("ksp_type", "pc_type", "pc_factor_mat_solver_type"))
+        # a factorization kept over many matrices (``-ldpm_lag_iterations N``, 0: off): by
+        # default above KEEP_ABOVE unknowns where the user chose no solver
+        by_size = (KEEP_ABOVE is not None and not chosen and A.getSize()[0] > KEEP_ABOVE)
+        lag = (options or {}).get("lag_iterations")
+        try:
+            lag = int(lag) if lag is not None else db.getInt(
+                prefix + "lag_iterations", LAG_ITERATIONS if by_size else 0)
+        except (ValueError, PETSc.Error):
+            lag = -1
+        if lag < 0:
+            raise OptionsError(f"PETSc option -{prefix}lag_iterations: must be an integer "
+                               ">= 0 (0: a factorization of every matrix)")
+        self.lag = lag
+        if lag:
+            defaults.update({"ksp_type": "gmres", "ksp_rtol": str(KEPT_RTOL),
+                             "ksp_atol": "0", "ksp_max_it": str(lag),
+                             "ksp_pc_side": "right", "ksp_norm_type": "unpreconditioned"})
         if package == "petsc" and not chosen:
             defaults["pc_factor_mat_ordering_type"] = "amd"
         # priority: the user's database (command line, PETSC_OPTIONS) > case file > defaults
         pushed = []
         for key, value in {**defaults, **(options or {})}.items():
-            if not db.hasName(prefix + key):
+            if key != "lag_iterations" and not db.hasName(prefix + key):
                 db[prefix + key] = value
                 pushed.append(prefix + key)
         self.ksp = PETSc.KSP().create(comm=comm)
         self.ksp.setOptionsPrefix(prefix)
-        self.ksp.setOperators(A)
+        # kept: the preconditioner is the factorization of P, a copy of A refreshed only
+        # when a solve on it takes too many iterations
+        self.P = A.duplicate(copy=True) if lag else None
+        self.ksp.setOperators(A, self.P or A)
+        self.factorizations = 0        # this process's, as PETSc made them
+        self.krylov_iterations = 0
+        self._factored_state = None    # A's state its factorization (or P's copy) is of
         if near_null_space:
             A.setNearNullSpace(PETSc.NullSpace().create(vectors=near_null_space, comm=comm))
         ksp_type = db.getString(prefix + "ksp_type", "preonly")
@@ -153,11 +185,20 @@ class LinearSolver:
                 package = pc.getFactorSolverType()
             except Exception:  # pragma: no cover - not set up yet
                 package = "?"
+            if self.P is not None:
+                return (f"{self.ksp.getType()}+{pc.getType()}/{package} (factorization kept "
+                        f"up to {self.lag} iterations)")
             return f"{pc.getType()}/{package}"
         return f"{self.ksp.getType()}+{pc.getType()}"
 
     def solve(self, b, x) -> int:
         """Solve A x = b; returns the iteration count, raises SolverError on failure."""
+        if self.P is not None:
+            return self._solve_kept(b, x)
+        state = self.A.stateGet()
+        if state != self._factored_state:
+            self.factorizations += 1
+            self._factored_state = state
         try:
             return self._solve(b, x)
         except OptionsError:
@@ -170,6 +211,31 @@ class LinearSolver:
             self.fallback_note = (f"PETSc's LU (no pivoting) failed ({exc}); {package} for "
                                   "the rest of the run")
             return self._solve(b, x)
+
+    def _solve_kept(self, b, x) -> int:
+        """GMRES on A with the factorization of P (an earlier A); where it fails or takes
+        more than ``lag`` iterations, P takes A's values (a new factorization) and the solve
+        is repeated (then one or two iterations)."""
+        fresh = self._factored_state is None
+        if fresh:
+            self._refresh()
+        try:
+            its = self._solve(b, x)
+        except SolverError:
+            if fresh or self._factored_state == self.A.stateGet():
+                raise              # on the factorization of this very matrix: a failure
+            self._refresh()
+            its = self._solve(b, x)
+        self.krylov_iterations += its
+        return its
+
+    def _refresh(self) -> None:
+        from petsc4py import PETSc
+
+        self.A.copy(self.P, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+        self.P.stateIncrease()
+        self._factored_state = self.A.stateGet()
+        self.factorizations += 1
 
     def _solve(self, b, x) -> int:
         from petsc4py import PETSc
@@ -247,13 +313,16 @@ class LinearSolver:
     def _reset(self) -> None:
         """Forget a failed factorization, so that the next matrix is factored afresh."""
         self.ksp.reset()
-        self.ksp.setOperators(self.A)
+        self.ksp.setOperators(self.A, self.P or self.A)
+        self._factored_state = None if self.P is None else self._factored_state
 
     def destroy(self) -> None:
         if not self._checked:
             self._forget(self._pushed)
         if self._r is not None:
             self._r.destroy()
+        if self.P is not None:
+            self.P.destroy()
         self.ksp.destroy()
 
 

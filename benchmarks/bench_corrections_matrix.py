@@ -1,0 +1,60 @@
+"""IMPL-EX's corrections on the iterate's matrix (refactored each iteration, the default)
+against the step's own factorization kept (``corrections_matrix = "step"``, 3, 6 and 10
+iterations): the six paper families (seed 1, frictionless, lateral control) to 20 %
+post-peak, one process. Prints one JSON line a run: steps, matrices (factorizations), per
+step, wall (s), peak (MPa), max out-of-balance, energy residual, complete.
+Run: .venv/bin/python benchmarks/bench_corrections_matrix.py [variant,...]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from ldpm_implicit.config import Case  # noqa: E402
+from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
+from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
+from ldpm_implicit.pipeline import path_problem  # noqa: E402
+from ldpm_implicit.solvers import implex  # noqa: E402
+from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
+from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
+from ldpm_implicit.tessellation import tessellate  # noqa: E402
+
+VARIANTS = {"iterate3": {}, "step3": {"corrections_matrix": "step"},
+            "step6": {"corrections_matrix": "step", "corrections": 6},
+            "step10": {"corrections_matrix": "step", "corrections": 10}}
+FAMILIES = ("circles", "ellipses_2", "ellipses_3", "squares", "rectangles_2", "rectangles_3")
+
+
+def main() -> None:
+    names = sys.argv[1].split(",") if len(sys.argv) > 1 else list(VARIANTS)
+    for family in FAMILIES:
+        case = Case.load(ROOT / "cases" / f"paper_{family}.toml",
+                         {"loading.kind": "compression", "loading.platens": "frictionless"})
+        lattice = tessellate(case, generate_mesostructure(case)[0])
+        for name in names:
+            problem = path_problem(case, lattice)
+            t0 = time.perf_counter()
+            res = follow_path(problem, PathSettings(control="indirect", stop_post_peak=0.2,
+                                                    max_steps=20000, max_lateral_strain=0.05),
+                              implex.Settings(**VARIANTS[name]))
+            wall = time.perf_counter() - t0
+            problem.destroy()
+            s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.2)
+            n = len(res.records)
+            print(json.dumps({"family": family, "variant": name, "steps": n,
+                              "matrices": res.factorizations,
+                              "per_step": round(res.factorizations / n, 2),
+                              "wall_s": round(wall, 2), "peak": round(s["peak_stress"], 3),
+                              "max_out_of_balance": round(s["max_out_of_balance"], 5),
+                              "energy_residual": round(s["energy_residual"], 4),
+                              "complete": res.complete}), flush=True)
+
+
+if __name__ == "__main__":
+    main()
