@@ -4,8 +4,9 @@
 - omega_max of M^-1 K by Lanczos (the scheme's stable step) against the Gershgorin bound
   (the relaxation passages');
 - ``scheme = "explicit_dynamics"`` to 0.9 x its peak after it at safety 0.8 (the default),
-  0.6, 0.5 and 0.3 of 2 / omega_max: steps, ms a step (the path's loop, one run each), the
-  peak (its convergence in the time step);
+  0.6, 0.5 and 0.3 of 2 / omega_max, and at a quarter of the loading rate: steps, ms a step
+  (the path's loop with its Lanczos, one run each), the peak (its convergence in the time
+  step and the rate);
 - if ``--plain`` names shared/tools/explicit_baseline.py, that plain-numpy run of the same
   model (its own specimen case, cases/paper_circles_stiff_machine.toml: the same
   mesostructure) to 0.9 x its peak after it, as a separate process, its ms a step read from
@@ -70,16 +71,20 @@ def main() -> None:
     print(f"{lattice.n_cells} cells; omega_max {w_lanczos:.4g} rad/s by Lanczos "
           f"({1e3 * t_lanczos:.0f} ms), Gershgorin bound {w_gersh:.4g} "
           f"(ratio {w_lanczos / w_gersh:.3f})")
-    print("| run | safety | steps | ms a step | loop (s) | peak (MPa) |")
-    print("|---|---|---|---|---|---|")
+    print("| run | safety | periods per permil | steps | ms a step | loop (s) | peak (MPa) |")
+    print("|---|---|---|---|---|---|---|")
     settings = PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
-    for safety in (0.8, 0.6, 0.5, 0.3):
+    # (a short run first: the compiled loops' first call loads them from numba's cache)
+    follow_path(path_problem(case, lattice), PathSettings(control="indirect", max_steps=5),
+                explicit_dynamics.Settings())
+    for safety, periods in ((0.8, 15.0), (0.6, 15.0), (0.5, 15.0), (0.3, 15.0), (0.8, 60.0)):
         problem = path_problem(case, lattice)
         t0 = time.perf_counter()
-        res = follow_path(problem, settings, explicit_dynamics.Settings(safety=safety))
+        res = follow_path(problem, settings, explicit_dynamics.Settings(
+            safety=safety, periods_per_permil=periods))
         wall = time.perf_counter() - t0
         problem.destroy()
-        print(f"| explicit_dynamics | {safety} | {res.iterations} | "
+        print(f"| explicit_dynamics | {safety} | {periods:g} | {res.iterations} | "
               f"{1e3 * wall / res.iterations:.3f} | {wall:.2f} | "
               f"{res.peak_force / lattice.width:.3f} |")
     if args.plain:
@@ -88,8 +93,8 @@ def main() -> None:
         # (its cells' own polar moments, ours the disc's of their area: its omega_max is
         # lower, its step longer)
         print(f"| plain numpy (explicit_baseline.py; omega_max {info['omega_max']:.4g}) | 0.8 | "
-              f"{info['steps']} | {info['wall_per_step_ms']:.3f} | {info['wall_s']:.2f} | "
-              f"{peak:.3f} |")
+              f"{info['t_peak_over_Tax']:.0f} axial periods to 1.52 permil | {info['steps']} | "
+              f"{info['wall_per_step_ms']:.3f} | {info['wall_s']:.2f} | {peak:.3f} |")
 
 
 if __name__ == "__main__":

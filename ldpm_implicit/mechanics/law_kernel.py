@@ -14,6 +14,7 @@ tangent and asserts that they agree. The equation numbers are facet_law.py's.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -23,6 +24,7 @@ from .facet_law import TINY_STRAIN
 TANGENTS = {"none": 0, "consistent": 1, "secant": 2, "compression": 3}
 
 
+@lru_cache(maxsize=16)
 def law_constants(p, floor: float) -> np.ndarray:
     """FacetParams (and the tangent's floor x E0) as the array the kernels read."""
     return np.array([p.E0, p.alpha, p.sigma_s, p.r_st, p.n_t, p.k_t, p.sigma_c0, p.kappa_c0,
@@ -228,19 +230,23 @@ def _compression_point(c, tangent, frozen, sigma_t, H_t, eN, eT, eV, oeN, oeT, o
 
 
 @njit(cache=True)
-def evaluate_points(c, tangent, frozen, elastic, sigma_t, H_t, eN, eT, eV, o_eN, o_eT,
-                    o_sN, o_sT, o_eNmax, o_eTmax, o_yield, o_slip, platen, shear_free,
-                    unilateral, mu, sN_out, sT_out, eNmax_out, eTmax_out, yield_out,
-                    slip_out, D):  # pragma: no cover - compiled
+def evaluate_points(c, tangent, frozen, elastic, contact, pts, sigma_t, H_t, platen,
+                    shear_free, unilateral, mu, eN, eT, eV, o_eN, o_eT, o_sN, o_sT, o_eNmax,
+                    o_eTmax, o_yield, o_slip, sN_out, sT_out, eNmax_out, eTmax_out,
+                    yield_out, slip_out, D):  # pragma: no cover - compiled
     """model.evaluate: the law at every point (``elastic``: (22)-(23) only), platen points
     elastic (their history the law's, as model.evaluate keeps it), then the contact laws
     (contact.platen_contact: ``unilateral`` points carry no tension, where ``mu`` is finite
     Coulomb friction from the committed shear), shear-free points without shear, the
-    tangent's floor (codes: TANGENTS)."""
+    tangent's floor (codes: TANGENTS). The model's per-point arrays (sigma_t ... mu) are
+    read at ``pts[i]``, the strains and states at i; ``contact`` false: no contact laws
+    (unilateral and mu are not read)."""
     E0, ET = c[0], c[16]
     Dt = np.zeros((2, 3))
+    scratch = np.zeros((2, 3))
     for i in range(eN.shape[0]):
-        Di = D[i if tangent != 0 else 0]      # (no tangent: D is one scratch row)
+        k = pts[i]
+        Di = D[i] if tangent != 0 else scratch
         eNmax, eTmax, yld, slip = o_eNmax[i], o_eTmax[i], o_yield[i], o_slip[i]
         if elastic:
             sN, sT = E0 * eN[i], ET * eT[i]                                  # (22), (23)
@@ -252,35 +258,35 @@ def evaluate_points(c, tangent, frozen, elastic, sigma_t, H_t, eN, eT, eV, o_eN,
             if tangent != 0:
                 Di[:, :] = 0.0
             sN, sT, eNmax, eTmax, slip = _tension_point(
-                c, law, frozen, sigma_t[i], H_t[i], eN[i], eT[i], o_eN[i], o_eT[i], o_sN[i],
+                c, law, frozen, sigma_t[k], H_t[k], eN[i], eT[i], o_eN[i], o_eT[i], o_sN[i],
                 o_sT[i], o_eNmax[i], o_eTmax[i], o_slip[i], Di)
         else:
             law = 1 if tangent == 3 else tangent
             sN, sT, yld, slip = _compression_point(
-                c, law, frozen, sigma_t[i], H_t[i], eN[i], eT[i], eV[i], o_eN[i], o_eT[i],
+                c, law, frozen, sigma_t[k], H_t[k], eN[i], eT[i], eV[i], o_eN[i], o_eT[i],
                 o_sN[i], o_sT[i], o_eNmax[i], o_eTmax[i], o_yield[i], o_slip[i], Di, Dt)
-        if platen[i] and not elastic:
+        if platen[k] and not elastic:
             sN, sT = E0 * eN[i], ET * eT[i]
             if tangent != 0:
                 Di[:, :] = 0.0
                 Di[0, 0], Di[1, 1] = E0, ET
-        if not elastic and unilateral[i] and eN[i] > 0.0:
+        if contact and not elastic and unilateral[k] and eN[i] > 0.0:
             sN, sT = 0.0, 0.0
             if tangent != 0:
                 Di[:, :] = 0.0
-        elif not elastic and not math.isnan(mu[i]):
+        elif contact and not elastic and not math.isnan(mu[k]):
             trial = o_sT[i] + ET * (eT[i] - o_eT[i])
             pressed = sN < 0.0
-            limit = mu[i] * (-sN if pressed else 0.0)
+            limit = mu[k] * (-sN if pressed else 0.0)
             if abs(trial) > limit:      # (at rest, trial = limit = 0: sticking)
                 sT = _sign(trial) * limit
                 if tangent != 0:
                     dN = Di[0, 0] if pressed else 0.0
                     Di[1, :] = 0.0
-                    Di[1, 0] = -mu[i] * _sign(trial) * dN
+                    Di[1, 0] = -mu[k] * _sign(trial) * dN
             else:
                 sT = trial
-        if shear_free[i]:
+        if shear_free[k]:
             sT = 0.0
             if tangent != 0:
                 Di[1, :] = 0.0

@@ -109,24 +109,21 @@ def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
     code = TANGENTS[tangent]
     out = FacetState(eN.copy(), eT.copy(), *(np.empty(n) for _ in range(4)),
                      np.empty(n, bool), np.empty(n))
-    D = np.empty((n if code else 1, 2, 3))
+    D = np.empty((n if code else 0, 2, 3))
+    contact = model.contact
+    points = np.asarray(points)
+    if points.dtype == bool:
+        points = np.flatnonzero(points)
     evaluate_points(law_constants(model.params, TANGENT_FLOOR), code, frozen_history,
-                    model.elastic, model.const.sigma_t[points], model.const.H_t[points],
+                    model.elastic, contact is not None, points, model.const.sigma_t,
+                    model.const.H_t, model.platen_point, model.shear_free,
+                    model.platen_point if contact is None else contact.unilateral,
+                    model.const.sigma_t if contact is None else contact.mu,
                     eN, eT, eV, state.eps_N, state.eps_T, state.sigma_N, state.sigma_T,
                     state.eps_N_max, state.eps_T_max, state.yielded, state.eps_T_slip,
-                    model.platen_point[points], model.shear_free[points],
-                    *_contact_arrays(model, points), out.sigma_N,
-                    out.sigma_T, out.eps_N_max, out.eps_T_max, out.yielded, out.eps_T_slip, D)
+                    out.sigma_N, out.sigma_T, out.eps_N_max, out.eps_T_max, out.yielded,
+                    out.eps_T_slip, D)
     return FacetResponse(out.sigma_N, out.sigma_T, D if code else None, out)
-
-
-def _contact_arrays(model: Model, points: np.ndarray):
-    """(unilateral, mu) at ``points`` for the compiled law: none where the model has no
-    contact platens (mu NaN: no Coulomb friction)."""
-    if model.contact is None:
-        n = len(points)
-        return np.zeros(n, bool), np.full(n, np.nan)
-    return model.contact.unilateral[points], model.contact.mu[points]
 
 
 def evaluate_reference(model: Model, eps, state: FacetState, points: np.ndarray,
