@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from bench_schemes import run, specimen  # noqa: E402
+from bench_schemes import run, specimen, warm_up  # noqa: E402
 
 from ldpm_implicit.solvers import explicit_dynamics, implex  # noqa: E402
 
@@ -31,6 +31,7 @@ from ldpm_implicit.solvers import explicit_dynamics, implex  # noqa: E402
 def main() -> None:
     n = int(sys.argv[1]) if len(sys.argv) > 1 else 6
     case, lattice, base = specimen()
+    warm_up(lattice, case, base)
     ref = run(lattice, case, base, explicit_dynamics.Settings())
     target = implex.Settings().target
     print(f"explicit dynamics: to its peak {ref['to_peak']:.2f} s, peak "

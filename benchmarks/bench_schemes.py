@@ -64,6 +64,16 @@ def run(lattice, case, settings: PathSettings, own) -> dict:
             "past_peak": stamps[row_past_peak(stress)]}
 
 
+def warm_up(lattice, case, base: PathSettings) -> None:
+    """A few steps of each scheme, untimed: the compiled loops' first calls load them from
+    numba's cache and the first Lanczos imports ARPACK (about 1 s in all), which would
+    otherwise be charged to whichever scheme runs first."""
+    for own in (explicit_dynamics.Settings(), implex.Settings(), newton_path.Settings()):
+        problem = path_problem(case, lattice)
+        follow_path(problem, replace(base, max_steps=3), own)
+        problem.destroy()
+
+
 def specimen():
     """The benchmark's case, its lattice and the settings every row starts from (lateral
     control, to 0.9 x the peak after it)."""
@@ -76,6 +86,7 @@ def specimen():
 def main() -> None:
     newton_cap = float(sys.argv[1]) if len(sys.argv) > 1 else 600.0
     case, lattice, base = specimen()
+    warm_up(lattice, case, base)
     runs = {"explicit dynamics": (base, explicit_dynamics.Settings())}
     for target in (0.004, 0.002, 0.001):
         runs[f"IMPL-EX, target {target:.1%}"] = (base, implex.Settings(target=target))
