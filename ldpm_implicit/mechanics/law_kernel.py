@@ -295,3 +295,45 @@ def evaluate_points(c, tangent, frozen, elastic, contact, pts, sigma_t, H_t, pla
             Di[1, 1] += c[18]
         sN_out[i], sT_out[i] = sN, sT
         eNmax_out[i], eTmax_out[i], yield_out[i], slip_out[i] = eNmax, eTmax, yld, slip
+
+
+@njit(cache=True)
+def tension_secants(c, pts, it, sigma_t, H_t, st_eN, st_eT, st_sN, st_sT, st_eNmax,
+                    st_eTmax, st_slip, old_eN, old_eT, S, s0):  # pragma: no cover - compiled
+    """implex_law.linear_law's stiffness at the points ``it`` in tension at e* (their law's
+    state ``st_*``, the committed ``old_*``): on the softening boundary the secant
+    k = sigma / eps (and s0 the secant's stress at the committed strain), inside it with a
+    stress E0, at an open gap the secant to the boundary, closed by the k_t rule nothing;
+    each plus the tangent's floor. Writes S[i] and s0[i] there."""
+    E0, a, n_t, k_t = c[0], c[1], c[4], c[5]
+    sa = math.sqrt(a)
+    for j in range(it.shape[0]):
+        i = it[j]
+        k = pts[i]
+        eN = st_eN[i]
+        eT = st_eT[i] - st_slip[i]
+        s_eff = math.sqrt(st_sN[i]**2 + st_sT[i]**2 / a)
+        e_eff = math.sqrt(eN**2 + a * eT**2)
+        omega = math.atan2(eN, sa * abs(eT))                                  # (18)
+        eps_max = math.sqrt(st_eNmax[i]**2 + a * st_eTmax[i]**2)
+        s, co = math.sin(omega), math.cos(omega)                             # (29)
+        sig0 = 2.0 * sigma_t[k] / (s + math.sqrt(s * s + 4.0 * c[19] * co * co))
+        H = H_t[k] * (2.0 * omega / math.pi) ** n_t                          # (30)
+        over = eps_max - sig0 / E0
+        sbt = sig0 * math.exp(-H * (over if over > 0.0 else 0.0) / sig0)     # (27)
+        closed = e_eff <= k_t * (eps_max - sbt / E0)
+        live = (not closed) and sbt > 0.0 and e_eff > 1e-14
+        soft = live and s_eff >= (1 - 1e-6) * sbt
+        kk = 0.0
+        if soft:
+            kk = s_eff / e_eff
+        elif live and s_eff > 0.0:
+            kk = E0
+        elif live:
+            kk = min(E0, sbt / e_eff)
+        S[i, :, :] = 0.0
+        S[i, 0, 0] = kk + c[17]
+        S[i, 1, 1] = a * (kk + c[17])
+        if soft:
+            s0[i, 0] = kk * old_eN[i]
+            s0[i, 1] = a * kk * (old_eT[i] - st_slip[i])

@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..mechanics.facet_law import tensile_boundary
 from ..mechanics.model import TANGENT_FLOOR, evaluate, force_weights
 from .controls import StepFailure, indirect_control
 from .implex_settings import Settings
@@ -64,42 +63,23 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
            else evaluate(model, eps_star, system.state, pts, "compression"))
     S = res.tangent.copy()
     st = res.state
-    # the points in tension (the law's branch at e*), computed on them alone
+    # the points in tension (the law's branch at e*), their secants in a compiled loop
+    # (law_kernel.tension_secants: the boundary as the law has it at e*, omega of the
+    # strain (18), eps_max of the maxima (28), the k_t rule; inside the boundary with a
+    # stress the elastic stiffness of the effective-stress predictor, as the consistent
+    # tangent of (19)-(20) turns indefinite as omega changes; at zero stress, an open gap,
+    # the secant to the boundary, the stiffness it reloads to). The linear law from the
+    # committed state: s~(e_n) = s_n, except on the softening boundary, where it is the
+    # secant k (e_N, alpha (e_T - slip)) through the origin
+    from ..mechanics.law_kernel import law_constants, tension_secants
+
     it = np.flatnonzero(~model.platen_point[pts] & (st.eps_N > 0))
-    eN = st.eps_N[it]
-    eT = st.eps_T[it] - st.eps_T_slip[it]
-    s_eff = np.sqrt(st.sigma_N[it]**2 + st.sigma_T[it]**2 / a)
-    e_eff = np.sqrt(eN**2 + a * eT**2)
-    # the boundary as the law has it at e*: omega of the strain (18), eps_max of the
-    # maxima (28), and the k_t rule
-    omega = np.arctan2(eN, np.sqrt(a) * np.abs(eT))
-    eps_max = np.sqrt(st.eps_N_max[it]**2 + a * st.eps_T_max[it]**2)
-    sbt = tensile_boundary(p, model.const.sigma_t[pts[it]], model.const.H_t[pts[it]], omega,
-                           eps_max)[0]
-    closed = e_eff <= p.k_t * (eps_max - sbt / p.E0)
-    live = ~closed & (sbt > 0) & (e_eff > 1e-14)
-    soft = live & (s_eff >= (1 - 1e-6) * sbt)
-    # inside the boundary with a stress: the elastic stiffness of the effective-stress
-    # predictor (the consistent tangent of (19)-(20) turns indefinite as omega changes);
-    # at zero stress (an open gap) the secant to the boundary, the stiffness it reloads to
-    inside = live & ~soft & (s_eff > 0)
-    gap = live & ~soft & ~inside
-    floor = TANGENT_FLOOR * p.E0
-    kk = np.zeros(len(it))                  # closed by k_t, or no boundary: the floor only
-    kk[soft] = s_eff[soft] / e_eff[soft]
-    kk[inside] = p.E0
-    kk[gap] = np.minimum(p.E0, sbt[gap] / e_eff[gap])
-    S[it] = 0.0
-    S[it, 0, 0] = kk + floor
-    S[it, 1, 1] = a * (kk + floor)
-    k = kk[soft]
-    # the linear law from the committed state: s~(e_n) = s_n, except on the softening
-    # boundary, where it is the secant k (e_N, alpha (e_T - slip)) through the origin
     old = system.state
     s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
-    on = it[soft]
-    s0[on, 0] = k * old.eps_N[on]
-    s0[on, 1] = a * k * (old.eps_T[on] - st.eps_T_slip[on])
+    tension_secants(law_constants(p, TANGENT_FLOOR), np.asarray(pts), it,
+                    model.const.sigma_t, model.const.H_t, st.eps_N, st.eps_T, st.sigma_N,
+                    st.sigma_T, st.eps_N_max, st.eps_T_max, st.eps_T_slip, old.eps_N,
+                    old.eps_T, S, s0)
     if chord is not None:
         # a point whose last two increments alternate answers with the chord of its last
         # increment from its committed stress: a point switching branch every step (open

@@ -1,0 +1,163 @@
+"""Cost against size (issue 33, item 4): the paper circles specimen (seed 1, 4-9.5 mm, 36 %)
+at 1, 4, 16, ... x its area (150 x 300 mm scaled by 1, 2, 4, ...), in uniaxial compression
+between frictionless platens with the lateral gauge, each scheme in its own process (its
+memory is its own): generation and tessellation times, then
+
+- explicit dynamics (the defaults: 15 axial periods per permil, 1 % damping) to 0.9 x its
+  peak after it: time to its peak, steps;
+- IMPL-EX (the defaults, the study's lateral control) to 20 % post-peak: time to its peak
+  and to the end, steps, factorizations;
+
+with the process's peak resident memory. A run is capped at ``--cap`` s (then marked
+incomplete). Prints one JSON line a run, then a Markdown table with the ratio IMPL-EX to 20 %
+post-peak / explicit to its peak, and writes docs/figures/scaling.png (time against DOFs,
+log-log, with fitted exponents) if ``--figure``.
+Run: .venv/bin/python benchmarks/bench_scaling.py [--scales 1,2,4] [--cap 1800] [--figure];
+one run alone: ... --one 13.5 implex --stop-post-peak 0.9 (about 10^5 cells, to just past
+its peak).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def one(scale: float, scheme: str, cap: float, stop: float = 0.2) -> dict:
+    """One run in this process: its JSON record (IMPL-EX to ``stop`` x its peak after it)."""
+    import numpy as np
+
+    from ldpm_implicit.config import Case
+    from ldpm_implicit.geometry import generate_mesostructure
+    from ldpm_implicit.pipeline import path_problem
+    from ldpm_implicit.solvers import explicit_dynamics, implex
+    from ldpm_implicit.solvers.driver import follow_path
+    from ldpm_implicit.solvers.path import PathSettings
+    from ldpm_implicit.tessellation import tessellate
+
+    case = Case.load(ROOT / "cases" / "paper_circles.toml",
+                     {"loading.kind": "compression", "loading.platens": "frictionless",
+                      "specimen.width": 150.0 * scale, "specimen.height": 300.0 * scale})
+    t0 = time.perf_counter()
+    meso, _ = generate_mesostructure(case)
+    t_gen = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    lattice = tessellate(case, meso)
+    t_tess = time.perf_counter() - t0
+    problem = path_problem(case, lattice)
+    stamps = []
+    explicit = scheme == "explicit_dynamics"
+    settings = PathSettings(control="indirect", stop_post_peak=0.9 if explicit else stop,
+                            max_steps=10**6 if explicit else 20000, max_lateral_strain=0.05,
+                            max_wall_time=cap)
+    own = explicit_dynamics.Settings() if explicit else implex.Settings()
+    t0 = time.perf_counter()
+    res = follow_path(problem, settings, own,
+                      on_step=lambda *_: stamps.append(time.perf_counter() - t0))
+    wall = time.perf_counter() - t0
+    force = np.array([r.force for r in res.records])
+    k = int(np.argmax(force)) if len(force) else 0
+    out = {"scale": scale, "area_factor": scale * scale, "scheme": scheme,
+           "cells": lattice.n_cells, "dofs": int(problem.system.assembler.n_free),
+           "generation_s": t_gen, "tessellation_s": t_tess, "wall_s": wall,
+           "to_peak_s": stamps[k] if stamps else None,
+           "steps": res.iterations if explicit else len(res.records),
+           "factorizations": res.factorizations,
+           "lu_factorizations": problem.system.solver.factorizations,
+           "peak_MPa": float(force.max() / lattice.width) if len(force) else None,
+           "complete": res.complete, "stop": res.stop_reason,
+           "max_rss_GB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
+    problem.destroy()
+    return out
+
+
+def table(rows: list[dict]) -> None:
+    print("| area | cells | DOFs | generation (s) | tessellation (s) | explicit: steps | to its "
+          "peak (s) | IMPL-EX: steps | factorizations | to its peak (s) | to 20 % post-peak "
+          "(s) | IMPL-EX to 20 % / explicit to its peak | to the peak / explicit's | memory "
+          "explicit / IMPL-EX (GB) | peaks explicit / IMPL-EX (MPa) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for a in sorted({r["area_factor"] for r in rows}):
+        e = next(r for r in rows if r["area_factor"] == a and r["scheme"] != "implex")
+        i = next(r for r in rows if r["area_factor"] == a and r["scheme"] == "implex")
+        print(f"| {a:g} x | {e['cells']} | {e['dofs']} | {e['generation_s']:.1f} | "
+              f"{e['tessellation_s']:.1f} | {e['steps']} | {e['to_peak_s']:.1f} | "
+              f"{i['steps']} | {i['factorizations']} | {i['to_peak_s']:.1f} | "
+              f"{i['wall_s']:.1f}{'' if i['complete'] else ' (incomplete)'} | "
+              f"{i['wall_s'] / e['to_peak_s']:.2f} | {i['to_peak_s'] / e['to_peak_s']:.2f} | "
+              f"{e['max_rss_GB']:.2f} / {i['max_rss_GB']:.2f} | "
+              f"{e['peak_MPa']:.2f} / {i['peak_MPa']:.2f} |")
+
+
+def figure(rows: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8))
+    series = {"generation": [(r["dofs"], r["generation_s"]) for r in rows
+                             if r["scheme"] == "implex"],
+              "tessellation": [(r["dofs"], r["tessellation_s"]) for r in rows
+                               if r["scheme"] == "implex"],
+              "explicit to its peak": [(r["dofs"], r["to_peak_s"]) for r in rows
+                                       if r["scheme"] != "implex"],
+              "IMPL-EX to its peak": [(r["dofs"], r["to_peak_s"]) for r in rows
+                                      if r["scheme"] == "implex"],
+              "IMPL-EX to 20 % post-peak": [(r["dofs"], r["wall_s"]) for r in rows
+                                            if r["scheme"] == "implex"]}
+    for name, pts in series.items():
+        x, y = np.array(sorted(pts)).T
+        slope = np.polyfit(np.log(x), np.log(y), 1)[0] if len(x) > 1 else float("nan")
+        ax.loglog(x, y, "o-", label=f"{name} (exponent {slope:.2f})")
+    ax.set_xlabel("degrees of freedom")
+    ax.set_ylabel("wall time (s)")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(ROOT / "docs" / "figures" / "scaling.png", dpi=150)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scales", default="1,2,4")
+    ap.add_argument("--cap", type=float, default=1800.0)
+    ap.add_argument("--figure", action="store_true")
+    ap.add_argument("--one", nargs=2, metavar=("SCALE", "SCHEME"),
+                    help="one run in this process, e.g. --one 13.5 implex (10^5 cells)")
+    ap.add_argument("--stop-post-peak", type=float, default=0.2,
+                    help="with --one: IMPL-EX's stop (x its peak after it)")
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(one(float(args.one[0]), args.one[1], args.cap,
+                             args.stop_post_peak)))
+        return
+    rows = []
+    for scale in args.scales.split(","):
+        for scheme in ("explicit_dynamics", "implex"):
+            done = subprocess.run([sys.executable, __file__, "--one", scale, scheme,
+                                   "--cap", str(args.cap)], capture_output=True, text=True,
+                                  cwd=ROOT)
+            line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+            if done.returncode != 0 or not line.startswith("{"):
+                print(f"scale {scale} {scheme}: failed ({done.stderr.strip()[-300:]})",
+                      flush=True)
+                continue
+            rows.append(json.loads(line))
+            print(line, flush=True)
+    table(rows)
+    if args.figure:
+        figure(rows)
+
+
+if __name__ == "__main__":
+    main()
