@@ -115,10 +115,18 @@ def figure(rows: list[dict]) -> None:
                                       if r["scheme"] == "implex"],
               "IMPL-EX to 20 % post-peak": [(r["dofs"], r["wall_s"]) for r in rows
                                             if r["scheme"] == "implex"]}
+    incomplete = {r["dofs"] for r in rows if r["scheme"] == "implex" and not r["complete"]}
     for name, pts in series.items():
         x, y = np.array(sorted(pts)).T
-        slope = np.polyfit(np.log(x), np.log(y), 1)[0] if len(x) > 1 else float("nan")
-        ax.loglog(x, y, "o-", label=f"{name} (exponent {slope:.2f})")
+        # a run stopped at the wall cap is a lower bound: drawn open, not fitted
+        whole = np.array([not (name.endswith("post-peak") and d in incomplete) for d in x])
+        slope = (np.polyfit(np.log(x[whole]), np.log(y[whole]), 1)[0] if whole.sum() > 1
+                 else float("nan"))
+        (line,) = ax.loglog(x[whole], y[whole], "o-", label=f"{name} (exponent {slope:.2f})")
+        if not whole.all():
+            ax.loglog(x, y, ":", color=line.get_color())
+            ax.loglog(x[~whole], y[~whole], "o", mfc="none", color=line.get_color(),
+                      label="... stopped at the wall cap (a lower bound)")
     ax.set_xlabel("degrees of freedom")
     ax.set_ylabel("wall time (s)")
     ax.grid(alpha=0.3, which="both")
@@ -132,6 +140,8 @@ def main() -> None:
     ap.add_argument("--scales", default="1,2,4")
     ap.add_argument("--cap", type=float, default=1800.0)
     ap.add_argument("--figure", action="store_true")
+    ap.add_argument("--rows", default=None,
+                    help="a file of this script's JSON lines: table and figure from them")
     ap.add_argument("--one", nargs=2, metavar=("SCALE", "SCHEME"),
                     help="one run in this process, e.g. --one 13.5 implex (10^5 cells)")
     ap.add_argument("--stop-post-peak", type=float, default=0.2,
@@ -140,6 +150,13 @@ def main() -> None:
     if args.one:
         print(json.dumps(one(float(args.one[0]), args.one[1], args.cap,
                              args.stop_post_peak)))
+        return
+    if args.rows:
+        rows = [json.loads(line) for line in Path(args.rows).read_text().splitlines()
+                if line.startswith("{")]
+        table(rows)
+        if args.figure:
+            figure(rows)
         return
     rows = []
     for scale in args.scales.split(","):
