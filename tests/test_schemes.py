@@ -38,6 +38,10 @@ def test_implex_reaches_post_peak_one_solve_per_step(implex):
     # one factorization a step, plus the cuts and the secant corrections of the steps
     # over 0.3 % (measured 230 for 86 steps; a median of 3.4 a step on the paper specimens)
     assert s["factorizations"] <= 3 * s["steps"]
+    # what PETSc made: with the direct default one LU a matrix the scheme built, and the
+    # first elastic solve's (its unit platen displacement); no Krylov iterations
+    assert s["lu_factorizations"] == s["factorizations"] + 1
+    assert s["krylov_iterations"] == 0
 
 
 def test_implex_balance_columns(implex):
