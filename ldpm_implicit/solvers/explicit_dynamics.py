@@ -204,8 +204,8 @@ class ExplicitScheme(PeakMixin):
 class CompiledStep:
     """``respond(system, q, "none")`` and ``energy.account``'s per-point terms of an explicit
     step on buffers allocated once (one rank): the strains, the law (model.evaluate) and the
-    force in compiled loops (mechanics/kernels.py), 0.43 ms a step on the paper specimen
-    against 1.9 in numpy."""
+    force in compiled loops (mechanics/kernels.py): a whole step 0.53-0.72 ms on the paper
+    specimen against 1.9 in numpy (docs/benchmarks.md, "Explicit dynamics at its best")."""
 
     def __init__(self, system: System):
         asm, model = system.assembler, system.model
