@@ -113,3 +113,59 @@ def test_compiled_explicit_step_is_respond_and_account():
         system.state, q_old, f_old = res.state, q, f_np
     assert np.any(e_np.tension != 0) and np.any(e_np.compression != 0)
     problem.destroy()
+
+
+def _secants_numpy(system, res):
+    """implex_law.linear_law's tension secants as numpy had them before 262e43c (the
+    oracle of the compiled tension_secants): (s0, S) without chords or a least stiffness."""
+    from ldpm_implicit.mechanics.facet_law import tensile_boundary
+    from ldpm_implicit.mechanics.model import TANGENT_FLOOR
+
+    model, pts = system.model, system.points
+    p, a = model.params, model.params.alpha
+    S, st, old = res.tangent.copy(), res.state, system.state
+    it = np.flatnonzero(~model.platen_point[pts] & (st.eps_N > 0))
+    eN, eT = st.eps_N[it], st.eps_T[it] - st.eps_T_slip[it]
+    s_eff = np.sqrt(st.sigma_N[it]**2 + st.sigma_T[it]**2 / a)
+    e_eff = np.sqrt(eN**2 + a * eT**2)
+    omega = np.arctan2(eN, np.sqrt(a) * np.abs(eT))
+    eps_max = np.sqrt(st.eps_N_max[it]**2 + a * st.eps_T_max[it]**2)
+    sbt = tensile_boundary(p, model.const.sigma_t[pts[it]], model.const.H_t[pts[it]], omega,
+                           eps_max)[0]
+    closed = e_eff <= p.k_t * (eps_max - sbt / p.E0)
+    live = ~closed & (sbt > 0) & (e_eff > 1e-14)
+    soft = live & (s_eff >= (1 - 1e-6) * sbt)
+    inside = live & ~soft & (s_eff > 0)
+    gap = live & ~soft & ~inside
+    floor = TANGENT_FLOOR * p.E0
+    kk = np.zeros(len(it))
+    kk[soft] = s_eff[soft] / e_eff[soft]
+    kk[inside] = p.E0
+    kk[gap] = np.minimum(p.E0, sbt[gap] / e_eff[gap])
+    S[it] = 0.0
+    S[it, 0, 0] = kk + floor
+    S[it, 1, 1] = a * (kk + floor)
+    s0 = np.stack([old.sigma_N, old.sigma_T], axis=-1)
+    on = it[soft]
+    s0[on, 0] = kk[soft] * old.eps_N[on]
+    s0[on, 1] = a * kk[soft] * (old.eps_T[on] - st.eps_T_slip[on])
+    return s0, S, (int(soft.sum()), int(inside.sum()), int(gap.sum()))
+
+
+def test_implex_linear_law_secants_are_numpys():
+    from ldpm_implicit.solvers.implex_law import linear_law
+
+    _, lattice, problem = specimen(CASE)
+    system = problem.system
+    model, pts = system.model, system.points
+    kinds = np.zeros(3, int)
+    for q in _walk(lattice, model.n_dofs, steps=60):
+        eps = system.assembler.strains(q)
+        res = evaluate(model, eps, system.state, pts, "compression")
+        s0, S = linear_law(system, eps, 0.0, None, response=res)
+        s0_np, S_np, seen = _secants_numpy(system, res)
+        assert _close(s0, s0_np) and _close(S, S_np)
+        kinds += seen
+        system.state = evaluate_reference(model, eps, system.state, pts, "none").state
+    assert np.all(kinds > 0), kinds          # soft, inside and gap points all met
+    problem.destroy()
