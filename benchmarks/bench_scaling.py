@@ -79,6 +79,11 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2) -> dict:
     return out
 
 
+def to_20(r: dict) -> bool:
+    """A run meant to go to 20 % post-peak (not one stopped just past its peak)."""
+    return "20%" in r["stop"] or not r["complete"]
+
+
 def table(rows: list[dict]) -> None:
     print("| area | cells | DOFs | generation (s) | tessellation (s) | explicit: steps | to its "
           "peak (s) | IMPL-EX: steps | factorizations | to its peak (s) | to 20 % post-peak "
@@ -91,8 +96,10 @@ def table(rows: list[dict]) -> None:
         print(f"| {a:g} x | {e['cells']} | {e['dofs']} | {e['generation_s']:.1f} | "
               f"{e['tessellation_s']:.1f} | {e['steps']} | {e['to_peak_s']:.1f} | "
               f"{i['steps']} | {i['factorizations']} | {i['to_peak_s']:.1f} | "
-              f"{i['wall_s']:.1f}{'' if i['complete'] else ' (incomplete)'} | "
-              f"{i['wall_s'] / e['to_peak_s']:.2f} | {i['to_peak_s'] / e['to_peak_s']:.2f} | "
+              + (f"{i['wall_s']:.1f}{'' if i['complete'] else ' (incomplete)'} | "
+                 f"{i['wall_s'] / e['to_peak_s']:.2f} | " if to_20(i) else
+                 f"(run to 0.9 x its peak after it: {i['wall_s']:.1f}) | - | ")
+              + f"{i['to_peak_s'] / e['to_peak_s']:.2f} | "
               f"{e['max_rss_GB']:.2f} / {i['max_rss_GB']:.2f} | "
               f"{e['peak_MPa']:.2f} / {i['peak_MPa']:.2f} |")
 
@@ -114,7 +121,7 @@ def figure(rows: list[dict]) -> None:
               "IMPL-EX to its peak": [(r["dofs"], r["to_peak_s"]) for r in rows
                                       if r["scheme"] == "implex"],
               "IMPL-EX to 20 % post-peak": [(r["dofs"], r["wall_s"]) for r in rows
-                                            if r["scheme"] == "implex"]}
+                                            if r["scheme"] == "implex" and to_20(r)]}
     incomplete = {r["dofs"] for r in rows if r["scheme"] == "implex" and not r["complete"]}
     for name, pts in series.items():
         x, y = np.array(sorted(pts)).T
