@@ -1,7 +1,7 @@
 """The compiled facet law (mechanics/law_kernel.py, what model.evaluate runs) against the numpy
 law it restates (model.evaluate_reference: facet_law.facet_response with the platen
-handling), and the explicit step's compiled strains, force and energy terms against
-respond and energy.account: the same numbers along random strain histories that open,
+handling), and the compiled energy terms and IMPL-EX's tension secants against the numpy
+code they replaced: the same numbers along random strain histories that open,
 close, crush, slip and unload every kind of point, with every tangent, the history free or
 held. Measured: equal to the bit on this machine; asserted to 1e-12 (what another libm's
 sin / exp may move)."""
@@ -14,8 +14,13 @@ from support import specimen
 
 from ldpm_implicit.mechanics.contact import PlatenContact
 from ldpm_implicit.mechanics.model import evaluate, evaluate_reference
-from ldpm_implicit.solvers.energy import Committed, Energy, account
-from ldpm_implicit.solvers.explicit_dynamics import CompiledStep
+from ldpm_implicit.solvers.energy import (
+    Committed,
+    Energy,
+    _book_dissipation,
+    _point_work,
+    account,
+)
 from ldpm_implicit.solvers.static import respond
 
 CASE = {"seed": 2, "specimen": {"width": 30.0, "height": 40.0},
@@ -92,25 +97,32 @@ def test_compiled_law_is_the_numpy_law(platens, law):
         assert min(seen.values()) > 0, seen
 
 
-def test_compiled_explicit_step_is_respond_and_account():
+def test_the_compiled_energy_sums_are_numpys():
+    """energy.account books each point's work less its change of stored energy through
+    kernels.book_step: the same tension and compression sums as numpy's _point_work and
+    _book_dissipation (the code it replaced) along a random walk; the compiled strains and
+    internal force are numpy's too."""
     _, lattice, problem = specimen(CASE)
     system = problem.system
     f_hat = system.model.load_direction
-    step = CompiledStep(system)
-    e_np, e_c = Energy(len(system.points)), Energy(len(system.points))
+    w = system.model.kin.weight[system.points]
+    e_c, e_np = Energy(len(system.points)), Energy(len(system.points))
     q_old = np.zeros(system.model.n_dofs)
     f_old = respond(system, q_old, "none")[0]
+    asm = system.assembler
     for q in _walk(lattice, system.model.n_dofs, steps=60):
-        f_np, res = respond(system, q, "none")
-        f_c, new = step.respond(q)
-        assert _close(f_np, f_c, 1e-11)
-        for name in FIELDS:
-            assert _close(getattr(res.state, name), getattr(new, name)), name
-        account(e_np, system, Committed(q, 0.0, f_np, res.state), q_old, 0.0, f_old, f_hat)
-        step.book(e_c, system.state, new)
+        f, res = respond(system, q, "none")
+        # the compiled strains and force against numpy's (Kinematics.strains; the force's
+        # numpy path, taken with a volumetric stress)
+        for a, b in zip(asm.strains(q), system.model.kin.strains(q)):
+            assert _close(a, b)
+        zero = np.zeros(len(w))
+        assert _close(f, asm.internal_force(res.sigma_N, res.sigma_T, zero))
+        account(e_c, system, Committed(q, 0.0, f, res.state), q_old, 0.0, f_old, f_hat)
+        _book_dissipation(e_np, system, _point_work(w, system.state, res.state), res.state)
         assert _close(e_np.tension, e_c.tension, 1e-10)
         assert _close(e_np.compression, e_c.compression, 1e-10)
-        system.state, q_old, f_old = res.state, q, f_np
+        system.state, q_old, f_old = res.state, q, f
     assert np.any(e_np.tension != 0) and np.any(e_np.compression != 0)
     problem.destroy()
 

@@ -6,8 +6,8 @@ matmuls on axes of 2 and 6, a bincount over 115 000 entries), about 15 % of an I
 to 20 % post-peak, done once per factorization; this loop takes 0.17 ms
 (benchmarks/bench_assembly.py, docs/benchmarks.md). Compiled once and cached on disk
 (``cache=True``): the first process compiles it (~1.3 s), the next ones load it (~0.2 s).
-The explicit step's strains, force and energy terms are here too; the facet law's loops are
-law_kernel.py's.
+The strains, the internal force and the energy sums' per-point terms are here too (each
+numpy's sums in numpy's order); the facet law's loops are law_kernel.py's.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ def tangent_values(D, B, G, wBt, slot, n_slots):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def strains_into(B, G, dofs, q, eN, eT, eV):  # pragma: no cover - compiled
-    """kinematics.point_strains into eN, eT, eV (the explicit step's: 0.03 ms against 0.4
+    """kinematics.point_strains into eN, eT, eV (Assembler.strains: 0.02 ms against 0.36
     in numpy on the paper specimen)."""
     for p in range(B.shape[0]):
         a = b = v = 0.0

@@ -57,9 +57,16 @@ def account(energy: Energy, system: System, result, q, lam, f_old, f_hat,
     energy.internal += internal
     if viscosity > 0:       # what the facets did not take went into the damping
         energy.viscous += external - internal
+    # _book_dissipation(_point_work(...)) in a compiled loop (kernels.book_step: the same
+    # sums in the same order; numpy's ~15 array operations were a third of an explicit step)
+    from ..mechanics.kernels import book_step
+
+    p, old, new = system.model.params, system.state, result.state
     w = system.model.kin.weight[system.points]
-    _book_dissipation(energy, system, _point_work(w, system.state, result.state),
-                      result.state)
+    book_step(w, p.E0, p.Ed_ratio * p.E0, p.alpha * p.E0, old.eps_N, old.eps_T, old.sigma_N,
+              old.sigma_T, new.eps_N, new.eps_T, new.sigma_N, new.sigma_T, new.yielded,
+              elastic_energy(system, old), np.empty(len(w)), energy.tension,
+              energy.compression)
 
 
 def _point_work(w, old, new) -> np.ndarray:

@@ -129,7 +129,6 @@ class ExplicitScheme(PeakMixin):
         self.minv = np.zeros(model.n_dofs)
         self.minv[dyn] = 1.0 / masses[dyn]
         self.f_old, _ = respond(system, self.q, "none")
-        self.compiled = CompiledStep(system)
         self.energy = Energy(len(system.points))
         self.damping_work = 0.0
         self.records = []
@@ -158,11 +157,12 @@ class ExplicitScheme(PeakMixin):
         self.damping_work += dt * self.c_damp * float(
             np.sum(masses[dyn] * (0.5 * (v + v_new))[dyn] ** 2))
         q_new = self.q + dt * v_new
-        lam_old = self.f_old[driven] * f_hat[driven]
-        f_new, state = self.compiled.respond(q_new)
-        lam_new = f_new[driven] * f_hat[driven]
-        self._account(q_new, lam_old, lam_new, f_new, state)
-        system.state = state
+        f_new, res = respond(system, q_new, "none")
+        lam_old, lam_new = (self.f_old[driven] * f_hat[driven],
+                            f_new[driven] * f_hat[driven])
+        account(self.energy, system, Committed(q_new, lam_new, f_new, res.state), self.q,
+                lam_old, self.f_old, f_hat)
+        system.state = res.state
         self.q, self.v, self.f_old, self.t, self.n = q_new, v_new, f_new, self.t + dt, self.n + 1
         self.track.update(lam_new)       # every explicit step (the loop's: every row)
         d = float(f_hat @ self.q)
@@ -171,14 +171,6 @@ class ExplicitScheme(PeakMixin):
         done = target_reached(self.path, lam_new, self.peak, self.passed_peak, d,
                                     self.height, lateral)
         return lam_new if self.n % self.ds.record_every == 0 or done else None
-
-    def _account(self, q_new, lam_old, lam_new, f_new, state) -> None:
-        """energy.account of the step (the same sums, its per-point terms compiled)."""
-        dq = q_new - self.q
-        e = self.energy
-        e.external += 0.5 * (lam_old + lam_new) * float(self.f_hat @ dq)
-        e.internal += 0.5 * float((self.f_old + f_new) @ dq)
-        self.compiled.book(e, self.system.state, state)
 
     def commit(self, lam: float) -> StepRecord:
         system, dyn, report = self.system, self.dyn, self.report
@@ -199,49 +191,6 @@ class ExplicitScheme(PeakMixin):
     def result(self, stop: str, complete: bool, wall: float) -> PathResult:
         return PathResult(self.records, stop, [], self.n, 0, wall, self.q, complete=complete,
                           evaluations=self.n, time_step=self.dt)
-
-
-class CompiledStep:
-    """``respond(system, q, "none")`` and ``energy.account``'s per-point terms of an explicit
-    step on buffers allocated once (one rank): the strains, the law (model.evaluate) and the
-    force in compiled loops (mechanics/kernels.py): a whole step 0.53-0.72 ms on the paper
-    specimen against 1.9 in numpy (docs/benchmarks.md, "Explicit dynamics at its best")."""
-
-    def __init__(self, system: System):
-        asm, model = system.assembler, system.model
-        self.system = system
-        self.B, self.G, self.dofs, self.w = asm._B, asm._G, asm._dofs, asm._w
-        P = len(self.w)
-        self.eps = tuple(np.empty(P) for _ in range(3))
-        self.f = np.empty(model.n_dofs)
-        p = model.params
-        self.moduli = (p.E0, p.Ed_ratio * p.E0, p.alpha * p.E0)
-        self.stored, self.spare = np.empty(P), np.empty(P)
-        self.stored_of = None          # the state ``stored`` is the stored energy of
-
-    def respond(self, q: np.ndarray):
-        """(internal force, the law's new state) at q from the committed state."""
-        from ..mechanics.kernels import force_into, strains_into
-        from ..mechanics.model import evaluate
-
-        system = self.system
-        strains_into(self.B, self.G, self.dofs, q, *self.eps)
-        res = evaluate(system.model, self.eps, system.state, system.points, "none")
-        force_into(self.B, self.dofs, self.w, res.sigma_N, res.sigma_T, self.f)
-        return self.f.copy(), res.state
-
-    def book(self, energy: Energy, old, new) -> None:
-        """Each point's work over old -> new less its change of stored energy, into the
-        energy's tension and compression sums (energy._book_dissipation)."""
-        from ..mechanics.kernels import book_step
-
-        if self.stored_of is not old:       # the first step, or a restored checkpoint's
-            self.stored[:] = elastic_energy(self.system, old)
-        book_step(self.w, *self.moduli, old.eps_N, old.eps_T, old.sigma_N, old.sigma_T,
-                  new.eps_N, new.eps_T, new.sigma_N, new.sigma_T, new.yielded, self.stored,
-                  self.spare, energy.tension, energy.compression)
-        self.stored, self.spare = self.spare, self.stored
-        self.stored_of = new
 
 
 @dataclass

@@ -223,15 +223,17 @@ def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=N
     keep = ix.corrections_matrix == "step"
     # the law at the iterate with the tangent linear_law reads (``law_at``: linear_step's
     # response has it); the step's matrix kept needs none
-    law = None if keep else res if res.tangent is not None else law_at(system, q)[1]
+    law = None
+    if not keep:
+        law = res if res.tangent is not None else law_at(system, q)[1]
     db = None
     for _ in range(ix.corrections):
-        if not keep or db is None:
-            if not keep:
-                _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
-                asm.tangent(S)
-                n += 1
-            db = solve_free(system, fh)      # (with the matrix kept: the same each time)
+        if not keep:
+            _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
+            asm.tangent(S)
+            n += 1
+        if not keep or db is None:       # (with the matrix kept: the same each time)
+            db = solve_free(system, fh)
         da = solve_free(system, lam * fh - f[free])
         dl = bordered_load(c, 0.0, da, db)
         q = q.copy()

@@ -30,14 +30,12 @@ PETSC_INPUT_ERRORS = {86: "a type unknown to this PETSc build",
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
 SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
-# a factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
-# matrix, refactored when a solve takes more than ``-ldpm_lag_iterations``) is off by
-# default at every size: IMPL-EX's matrices change too much between its solves (on the
-# paper specimen 1843 factorizations for 1934 matrices, 2.3 x the direct run's time; at
-# 4 x its area 1247 for 1414, 2.4 x; GMRES + GAMG to the peak alone 2.5 x the direct
-# run to 20 % post-peak): docs/benchmarks.md, "Linear solves by size"
-KEEP_ABOVE = None            # unknowns above which it would be the default (none measured)
-LAG_ITERATIONS = 12
+# A factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
+# matrix, refactored when a solve takes more than ``-ldpm_lag_iterations`` N) is an option,
+# off by default at every size: IMPL-EX's matrices change too much between its solves
+# (N = 30: 977 factorizations for 1546 matrices on the paper specimen, 2.6 x the direct
+# run's time; at 4 x its area 1247 for 1414, 2.7 x; GMRES + GAMG did not converge on the
+# softened matrices): docs/benchmarks.md, "Linear solves by size"
 KEPT_RTOL = 1e-9             # GMRES's relative residual on a kept factorization
 
 
@@ -109,13 +107,10 @@ class LinearSolver:
         # the pivoting package
         chosen = any(k in (options or {}) or db.hasName(prefix + k)
                      for k in ("ksp_type", "pc_type", "pc_factor_mat_solver_type"))
-        # a factorization kept over many matrices (``-ldpm_lag_iterations N``, 0: off): by
-        # default above KEEP_ABOVE unknowns where the user chose no solver
-        by_size = (KEEP_ABOVE is not None and not chosen and A.getSize()[0] > KEEP_ABOVE)
+        # a factorization kept over many matrices (``-ldpm_lag_iterations N``, 0: off)
         lag = (options or {}).get("lag_iterations")
         try:
-            lag = int(lag) if lag is not None else db.getInt(
-                prefix + "lag_iterations", LAG_ITERATIONS if by_size else 0)
+            lag = int(lag) if lag is not None else db.getInt(prefix + "lag_iterations", 0)
         except (ValueError, PETSc.Error):
             lag = -1
         if lag < 0:
