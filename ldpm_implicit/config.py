@@ -20,6 +20,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from .continuum.inputs import ModelConfig, parse_model
 from .errors import CaseError
 from .geometry.inputs import (  # noqa: F401 (the case's dataclasses, by their old names)
     DEFAULTS,
@@ -86,6 +87,7 @@ class Case:
     material: Material = field(default_factory=Material)
     loading: Any = None      # the scene's settings ([loading]; scenes/), e.g. LoadingCase
     solver: SolverConfig = field(default_factory=SolverConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
     source: Path | None = field(default=None, compare=False)
     data: dict | None = field(default=None, compare=False, repr=False)   # the mapping read
 
@@ -115,6 +117,8 @@ class Case:
             raise CaseError(f"inputs_hash: stage {stage!r} is not one of "
                             f"{', '.join(HASH_STAGES)}")
         parts = {"seed": self.seed, "specimen": self.specimen, "aggregates": self.aggregates}
+        if self.model.adaptive:     # (a zone's particles: off, the hashes are as before)
+            parts["model"] = self.model
         if stage in ("lattice", "run"):
             parts["tessellation"] = self.tessellation
             parts["spacing_mm"] = self.spacing()
@@ -232,8 +236,13 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
         raise CaseError("[solver] control = \"cmod\": only a scene with a crack mouth has "
                         "it ([loading] kind = \"three_point_bending\"); \"indirect\" follows "
                         "this scene's gauge")
+    model = parse_model(root.table("model"))
+    if model.adaptive and not hasattr(scene_of(loading), "zone"):
+        raise CaseError("[model] adaptive = true: this scene has no zone of particles to "
+                        "choose ([loading] kind = \"three_point_bending\" has one)")
     root.finish()
-    return Case(name, seed, specimen, aggregates, tess, material, loading, solver, data=data)
+    return Case(name, seed, specimen, aggregates, tess, material, loading, solver, model,
+                data=data)
 
 
 def parse_loading(t: Table, root: Table | None = None, specimen: Specimen | None = None):

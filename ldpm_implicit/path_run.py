@@ -97,9 +97,19 @@ class _Recorder:
         return top if np.isfinite(top) else 0.0
 
     def on_step(self, rec, q, state) -> None:
-        from .io.results import facet_fields, write_displacements_vtu, write_facet_fields_vtu
+        from .io.results import (
+            facet_fields,
+            write_continuum_vtu,
+            write_displacements_vtu,
+            write_facet_fields_vtu,
+        )
 
         lattice, system = self.lattice, self.problem.system
+        region = lattice.continuum
+        if region is not None:      # the continuum's largest stress so far (MPa, step)
+            s1 = region.max_principal(q)
+            if s1 > self.book.setdefault("continuum_max", (-np.inf, 0))[0]:
+                self.book["continuum_max"] = (s1, rec.step)
         ratio = rec.force / max(self.peak(), rec.force, 1e-300)
         self.bar.update(f"stress {rec.force / lattice.width:.4g} MPa ({ratio:.0%} of the "
                         f"peak), strain {rec.displacement / lattice.height:.3e}")
@@ -125,6 +135,9 @@ class _Recorder:
                                lattice, {k: np.array(v) for k, v in fields.items()})
             self.frames.submit(write_displacements_vtu, self.series / f"{name}_cells.vtu",
                                lattice, q.copy(), self.blocks)
+            if region is not None:
+                self.frames.submit(write_continuum_vtu, self.series / f"{name}_continuum.vtu",
+                                   region, q.copy())
             self.book["entries"].append((rec.displacement / lattice.height,
                                          f"series/{name}_facets.vtu"))
 

@@ -151,6 +151,33 @@ def tessellate(case: Case, meso, method: str | None = None, allow_large: bool = 
     return lattice
 
 
+def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
+                   allow_large: bool = False):
+    """``[model] adaptive``: the zone of particles an elastic pre-solve marks, in its
+    continuum (continuum/zone.py). Its aggregates are generated, never read back (a whole
+    specimen's particles.csv has lost the enlarged axes its cut is made with): the whole
+    specimen's ([model] zone_aggregates = "whole": particles.csv and its figures written as
+    a full run's), or the zone's own (zone_particles.csv, in the zone's coordinates).
+    Returns (meso of the zone, lattice, generation summary, zone summary)."""
+    from .continuum.zone import zone_lattice
+    from .io.particles import write_particles
+    from .io.plots import save_zone
+
+    check_limits(case, allow_large)
+    whole = None
+    gen: dict = {"particles_source": "generated"}
+    if case.model.zone_aggregates == "whole":
+        whole, gen = generate(case, out, progress, allow_large)
+    lattice, meso, zone, info = zone_lattice(case, whole)
+    check_generated(dataclasses.replace(case, specimen=dataclasses.replace(
+        case.specimen, width=zone.width)), meso)
+    if out is not None:
+        if whole is None:
+            write_particles(out / "zone_particles.csv", meso)
+        save_zone(out / "zone.png", zone, lattice, meso, case.specimen, case.name)
+    return meso, lattice, gen, info
+
+
 def tessellation_summary(lattice, meso) -> dict:
     from .tessellation.quality import closure, containment
 
@@ -197,14 +224,21 @@ def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool
                           "from the finished run's checkpoint", LdpmWarning, stacklevel=2)
         return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
     # MPI: rank 0 writes; the others generate the same specimen (one seed, one stream)
-    meso, gen = mesostructure(case, rd.path if rank == 0 else None, progress and rank == 0,
-                              allow_large)
-    lattice = tessellate(case, meso, allow_large=allow_large)
+    zone = None
+    if case.model.adaptive:
+        meso, lattice, gen, zone = zoned_specimen(case, rd.path if rank == 0 else None,
+                                                  progress and rank == 0, allow_large)
+    else:
+        meso, gen = mesostructure(case, rd.path if rank == 0 else None,
+                                  progress and rank == 0, allow_large)
+        lattice = tessellate(case, meso, allow_large=allow_large)
     base = {"case": case.name, "seed": case.seed,
             "inputs": {**gen.get("inputs", {}), "lattice": case.inputs_hash("lattice"),
                        "run": rd.run_hash},
             "particles_source": gen.get("particles_source"),
             "tessellation": tessellation_summary(lattice, meso)}
+    if zone is not None:
+        base["zone"] = zone
     if case.material.law == "elastic":
         summary = {**base, **run_elastic(case, lattice, rd.path), "status": "finished",
                    "complete": True}

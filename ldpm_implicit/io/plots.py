@@ -144,3 +144,46 @@ def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
     fig.colorbar(lc, ax=axes[0].tolist(), shrink=0.7, label="crack opening (mm)")
     write_with(path, lambda t: fig.savefig(t, dpi=180))
     plt.close(fig)
+
+
+def save_zone(path: str | Path, zone, lattice, meso: Mesostructure, specimen,
+              title: str = "") -> None:
+    """Where the specimen is particles (``[model] adaptive``): the pre-solve's stress measure
+    over its maximum with the zone it marked and the strip of particles, and the coupled
+    model (the continuum's triangles, the zone's aggregates), in the specimen's
+    coordinates."""
+    from matplotlib.collections import PolyCollection
+    from matplotlib.patches import Rectangle
+
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 7.5))
+    pre = zone.presolve
+    ax = axes[0]
+    if pre is not None:
+        p = pre.mesh.points
+        im = ax.tripcolor(p[:, 0], p[:, 1], pre.mesh.triangles, np.clip(pre.ratio, 0, 1),
+                          cmap="viridis", vmin=0, vmax=1)
+        fig.colorbar(im, ax=ax, fraction=0.03, label="stress measure / its max")
+        c = p[pre.mesh.triangles[pre.zone]].mean(axis=1)
+        ax.plot(c[:, 0], c[:, 1], ".", color="r", ms=2, label="zone (>= threshold)")
+        ax.legend(fontsize=7, loc="upper left")
+    for a in axes:
+        a.add_patch(Rectangle((zone.x0, 0), zone.width, specimen.height, fill=False,
+                              ec="r", lw=1.0))
+        a.set_xlim(-0.01 * specimen.width, 1.01 * specimen.width)
+        a.set_aspect("equal")
+    ax.set_title(f"{title}: the elastic pre-solve, particles in x = {zone.x0:.1f} to "
+                 f"{zone.x1:.1f} mm", fontsize=9)
+    ax = axes[1]
+    region = lattice.continuum
+    for side in region.sides:
+        pts = side.mesh.points + [region.offset, 0.0]
+        ax.triplot(pts[:, 0], pts[:, 1], side.mesh.triangles, color="0.6", lw=0.3)
+    grains = boundary(meso.x + region.offset, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
+    ax.add_collection(PolyCollection(grains, facecolors="0.35", edgecolors="0.1",
+                                     linewidths=0.3))
+    ax.set_title(f"{lattice.n_cells} cells, {region.n_nodes} continuum nodes, "
+                 f"{region.n_elements} triangles", fontsize=9)
+    fig.tight_layout()
+    write_with(path, lambda t: fig.savefig(t, dpi=150, format="png"))
+    plt.close(fig)

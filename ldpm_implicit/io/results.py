@@ -57,3 +57,28 @@ def write_pvd(path: str | Path, entries: list[tuple[float, str]]) -> None:
                      for t, f in entries)
     write_text(path, '<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
                f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def write_continuum_vtu(path: str | Path, region, q: np.ndarray) -> None:
+    """The continuum around a zone (continuum/region.ElasticRegion) for the lattice's q:
+    its triangles (the zone's coordinates, both sides), the nodes' displacement (mm) and
+    the elements' sxx, syy, sxy and largest principal stress s1 (MPa)."""
+    import meshio
+
+    from ..continuum.elastic import principal_max
+
+    points, tris, disp, off = [], [], [], 0
+    for side in region.sides:
+        points.append(side.mesh.points)
+        tris.append(side.mesh.triangles + off)
+        disp.append(side.displacements(q))
+        off += side.mesh.n_nodes
+    sigma = np.concatenate(region.stresses(q))
+    pts = np.concatenate(points)
+    d = np.concatenate(disp)
+    mesh = meshio.Mesh(np.column_stack([pts, np.zeros(len(pts))]),
+                       [("triangle", np.concatenate(tris))],
+                       point_data={"displacement": np.column_stack([d, np.zeros(len(d))])},
+                       cell_data={"sxx": [sigma[:, 0]], "syy": [sigma[:, 1]],
+                                  "sxy": [sigma[:, 2]], "s1": [principal_max(sigma)]})
+    write_with(path, lambda t: mesh.write(str(t)))

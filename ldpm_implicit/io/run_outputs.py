@@ -23,6 +23,10 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
     entries, snap = book["entries"], book["snap"]
     write_pvd(rd.path / "facets.pvd", entries)
     write_pvd(rd.path / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
+    if lattice.continuum is not None:
+        write_pvd(rd.path / "continuum.pvd",
+                  [(t, f.replace("_facets", "_continuum")) for t, f in entries])
+        continuum_report(summary, book, lattice, case)
     if snap["last"][0] is not None:
         segs = lattice.half_segments()
         save_cracks(rd.path / "cracks.png",
@@ -50,6 +54,24 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
                 f"over {ENERGY_TOLERANCE:.0%}")
     else:
         summary.update({"peak_stress": None, "strain_at_peak": None, "peak_passed": False})
+
+
+def continuum_report(summary: dict, book: dict, lattice, case) -> None:
+    """What a run with a continuum says of it (summary.json's ``zone``): its largest
+    principal stress over the run against the facets' tensile strength, and a note among
+    the failures where it passed ``[model] threshold`` x that strength, the stress the zone
+    was chosen to keep the continuum below (the continuum stayed elastic there, which
+    concrete would not have)."""
+    s1, step = book.get("continuum_max", (float("nan"), None))
+    strength = case.material.params.sigma_t
+    zone = summary.setdefault("zone", {})
+    zone.update({"continuum_max_principal_MPa": float(s1), "continuum_max_step": step,
+                 "continuum_max_over_sigma_t": float(s1 / strength)})
+    if s1 > case.model.threshold * strength:
+        summary.setdefault("failures", []).append(
+            f"the continuum's largest principal stress {s1:.3g} MPa (step {step}) passed "
+            f"[model] threshold x sigma_t = {case.model.threshold * strength:.3g} MPa: it "
+            "stayed elastic where the zone assumed it would not need to crack")
 
 
 def whole_state(system, state):

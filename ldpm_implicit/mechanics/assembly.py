@@ -7,7 +7,9 @@ the free-DOF matrix is computed once from all points (every rank holds the latti
 matrix is preallocated exactly and each iteration only refreshes values (``zeroEntries`` keeps
 the pattern; on one rank the matrix lives on this object's CSR arrays, written in place).
 Prescribed DOFs are eliminated: the matrix is the free-free block, and their
-reactions are the internal force at those DOFs.
+reactions are the internal force at those DOFs. A constant matrix ``extra`` on the DOFs (an
+elastic continuum condensed onto them, continuum/region.py) joins the pattern and is added
+to every tangent (by rank 0 under MPI, so that it is summed once).
 """
 
 from __future__ import annotations
@@ -25,9 +27,11 @@ def _petsc():
 
 
 class Assembler:
-    """PETSc assembly for a Kinematics with the DOFs ``prescribed`` eliminated."""
+    """PETSc assembly for a Kinematics with the DOFs ``prescribed`` eliminated, and a
+    constant (n_dofs, n_dofs) matrix ``extra`` added to every tangent (None: none)."""
 
-    def __init__(self, kin: Kinematics, prescribed: np.ndarray, comm=None):
+    def __init__(self, kin: Kinematics, prescribed: np.ndarray, comm=None,
+                 extra: sp.spmatrix | None = None):
         PETSc = _petsc()
         self.comm = comm or PETSc.COMM_WORLD
         self.kin = kin
@@ -43,8 +47,17 @@ class Assembler:
         bounds = np.linspace(0, P, self.size + 1).astype(np.int64)
         self.points = np.arange(bounds[self.rank], bounds[self.rank + 1])
 
+        # the extra matrix's free-free entries (unique: a summed CSR's)
+        ex_r = ex_c = np.zeros(0, dtype=np.int64)
+        ex_v = np.zeros(0)
+        if extra is not None:
+            coo = sp.csr_matrix(extra).tocoo()
+            r, c = self.free_index[coo.row], self.free_index[coo.col]
+            on = (r >= 0) & (c >= 0)
+            ex_r, ex_c, ex_v = r[on], c[on], coo.data[on]
         # global pattern of the free-free block (from all points)
         rows_all, cols_all, _ = self._coo(np.arange(P))
+        rows_all, cols_all = np.concatenate([rows_all, ex_r]), np.concatenate([cols_all, ex_c])
         pattern = sp.csr_matrix((np.ones(len(rows_all)), (rows_all, cols_all)),
                                 shape=(len(self.free),) * 2)
         pattern.sum_duplicates()
@@ -75,7 +88,14 @@ class Assembler:
 
         # this rank's contributions: the CSR slot of each COO entry, computed once
         rows, cols, self._keep = self._coo(self.points)
+        n_own = len(rows)
+        if self.rank != 0:
+            ex_r, ex_c, ex_v = ex_r[:0], ex_c[:0], ex_v[:0]
+        rows, cols = np.concatenate([rows, ex_r]), np.concatenate([cols, ex_c])
         uniq, slot = np.unique(rows * nf + cols, return_inverse=True)
+        slot = slot.ravel()
+        self._extra_slot, self._extra_values = slot[n_own:], ex_v
+        slot = slot[:n_own]
         urows = uniq // nf
         touched, counts = np.unique(urows, return_counts=True)
         self._rowmap = touched.astype(PETSc.IntType)
@@ -161,6 +181,8 @@ class Assembler:
         # K_e = w B^T (D_2x2 B + D_V G), summed into the slots (numpy took 5 x as long)
         data = tangent_values(np.ascontiguousarray(D, dtype=float), self._B, self._G,
                               self._wBt, self._slot, self._nslots)
+        if self._extra_values.size:
+            data[self._extra_slot] += self._extra_values
         if self._values is not None:
             # (one rank: this rank's slots are the pattern's entries in CSR order)
             state = self.A.stateGet()

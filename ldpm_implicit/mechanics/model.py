@@ -39,6 +39,7 @@ class Model:
     elastic: bool = False          # elastic-only facets (eq 22-23)
     gyration_radius: np.ndarray | None = None   # (n_cells,) mm (``gyration_radii``)
     contact: PlatenContact | None = None        # unilateral / Coulomb platen points
+    region: object | None = None   # the lattice's elastic continuum (Lattice.continuum)
 
     @property
     def n_dofs(self) -> int:
@@ -62,6 +63,8 @@ def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = 
         target = np.array(pin_at if pin_at is not None else (0.5 * lattice.width, 0.0))
         k = int(np.argmin(np.hypot(*(lattice.centres - target).T)))
         prescribed.append(3 * k)
+    if lattice.continuum is not None:    # a continuum's bearing bodies do not turn
+        prescribed += [3 * int(k) + 2 for k in lattice.continuum.bodies]
     contact = None
     coulomb = loading.platens == "friction"
     if unilateral or coulomb:
@@ -71,7 +74,7 @@ def build_model(lattice, params: FacetParams, loading: Loading, elastic: bool = 
     direction[top + 1] = loading.sign
     return Model(kin, params, _tension_constants(params, lattice.lij[kin.point_facet]),
                  platen_point, shear_free, np.array(prescribed), direction, top + 1, elastic,
-                 gyration_radii(lattice), contact)
+                 gyration_radii(lattice), contact, lattice.continuum)
 
 
 def gyration_radii(lattice) -> np.ndarray:

@@ -158,6 +158,18 @@ class ThreePointBending:
         return make_problem(model, lattice, gauge, gauge, petsc_options,
                             height=lattice.height, width=lattice.height)
 
+    def zone(self, loading: BendingCase, specimen, d_max: float, threshold: float):
+        """The a-priori zone of particles (``[model] adaptive``): a full-height strip about
+        mid-span from an elastic pre-solve of the beam (continuum/presolve.py), and the
+        bearings outside it, which hold the continuum: a continuum.zone.Zone."""
+        from ..continuum.presolve import bending_presolve
+        from ..continuum.zone import Zone
+
+        L, D = specimen.width, specimen.height
+        pre = bending_presolve(L, D, loading.supports(L), loading.load_plate(L),
+                               loading.notch_depth, loading.notch_width, d_max, threshold)
+        return Zone(pre.x0, pre.x1, loading.supports(L), (), pre)
+
     row = staticmethod(load_row)
 
     def curve_measures(self, measures: dict, rows, loading: BendingCase, width: float,

@@ -92,6 +92,14 @@ def elastic_energy(system: System, state) -> np.ndarray:
     return 0.5 * w * (state.sigma_N**2 / EN + state.sigma_T**2 / (p.alpha * p.E0))
 
 
+def stored_energy(system: System, q: np.ndarray) -> float:
+    """The stored elastic energy (N mm per mm) of the committed state at q, all ranks: the
+    facets' and, around a lattice zone, the continuum's (1/2 q^T K_c q, exact)."""
+    total = system.assembler.sum_over_ranks(elastic_energy(system, system.state).sum())
+    region = system.model.region
+    return total + (region.energy(q) if region is not None else 0.0)
+
+
 def account_path(energy: Energy, system: System, result, q, lam, f_hat,
                  substeps: int = 16) -> None:
     """As ``account``, with the facets' work integrated along the straight strain path of the

@@ -24,7 +24,7 @@ from typing import ClassVar
 import numpy as np
 
 from ..settings import Checked, setting
-from .energy import Committed, Energy, account, elastic_energy
+from .energy import Committed, Energy, account, stored_energy
 from .path import PathResult, PathSettings, Peak, StepRecord, target_reached
 from .problem import CONCRETE_DENSITY, PathProblem
 from .static import System, respond
@@ -179,7 +179,7 @@ class ExplicitScheme(PeakMixin):
             step=len(self.records) + 1, force=lam, displacement=float(self.f_hat @ self.q),
             gauge=float(report @ self.q) if report is not None else 0.0,
             external_work=self.energy.external, internal_work=self.energy.internal,
-            elastic_energy=elastic_energy(system, system.state).sum(),
+            elastic_energy=stored_energy(system, self.q),
             dissipated_tension=self.energy.tension.sum(),
             dissipated_compression=self.energy.compression.sum(),
             iterations=self.ds.record_every, control="explicit_dynamics", step_length=self.dt,

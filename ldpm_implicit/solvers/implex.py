@@ -45,8 +45,8 @@ from .energy import (
     Energy,
     account,
     account_path,
-    elastic_energy,
     snapshot_energy,
+    stored_energy,
 )
 from .implex_law import (
     Trial,
@@ -363,7 +363,7 @@ class ImplexScheme(PeakMixin):
             step=step, force=s.lam, displacement=float(f_hat @ s.q),
             gauge=float(report @ s.q) if report is not None else 0.0,
             external_work=energy.external, internal_work=energy.internal,
-            elastic_energy=asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
+            elastic_energy=stored_energy(system, s.q),
             dissipated_tension=asm.sum_over_ranks(energy.tension.sum()),
             dissipated_compression=asm.sum_over_ranks(energy.compression.sum()),
             iterations=1, control=self.control if step > 1 else "displacement",

@@ -187,6 +187,8 @@ def linear_step(system: System, q, lam, eps_star, tau, c, scale, floor, carry=No
     s0, S = linear_law(system, eps_star, min_stiffness, chord)
     asm.tangent(S)
     f0 = asm.internal_force(s0[:, 0], s0[:, 1])
+    if system.model.region is not None:       # (linear: its force at q_n)
+        f0 = f0 + system.model.region.force(q)
     rhs = lam * fh - f0[free]
     if carry is not None:
         rhs = rhs + carry

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..mechanics.facet_law import TensionConstants, tensile_damage
 from .controls import CONTROLS, StepFailure, constraint_for, displacement_control
-from .energy import Energy, account, elastic_energy
+from .energy import Energy, account, stored_energy
 from .newton import linearly_implicit_step, newton_step
 from .newton_settings import (
     CRACK_CUTS,
@@ -314,7 +314,7 @@ class NewtonScheme(PeakMixin):
             step=self.step, force=self.lam, displacement=float(f_hat @ q),
             gauge=float(report @ q) if report is not None else 0.0,
             external_work=energy.external, internal_work=energy.internal,
-            elastic_energy=asm.sum_over_ranks(elastic_energy(system, system.state).sum()),
+            elastic_energy=stored_energy(system, q),
             dissipated_tension=asm.sum_over_ranks(energy.tension.sum()),
             dissipated_compression=asm.sum_over_ranks(energy.compression.sum()),
             iterations=result.iterations, control=ctrl, step_length=tau.get(ctrl, 0.0),

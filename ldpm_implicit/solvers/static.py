@@ -33,7 +33,8 @@ class System:
 
 
 def make_system(model: Model, petsc_options: dict[str, str] | None = None, comm=None) -> System:
-    asm = Assembler(model.kin, model.prescribed, comm)
+    extra = model.region.K if model.region is not None else None
+    asm = Assembler(model.kin, model.prescribed, comm, extra)
     if asm.n_free == 0:
         raise SolverError("no free degrees of freedom")
     modes = None
@@ -78,6 +79,8 @@ def respond(system: System, q: np.ndarray, tangent: str = "consistent",
             D[:, 0, 0] += kN
             D[:, 1, 1] += kT
     f = system.assembler.internal_force(sN, sT)
+    if system.model.region is not None:       # the elastic continuum around the lattice
+        f = f + system.model.region.force(q)
     if tangent != "none" and assemble:
         system.assembler.tangent(D)
     return f, res

@@ -30,6 +30,8 @@ class Lattice:
     point_facet (P,): facet of each computational point (P = 2F, points 2f and 2f + 1).
     point_xy, point_normal, point_tangent (P, 2): n unit from the i side to the j side,
     t = n rotated by +90 degrees; point_length (P,): the half-segment length it carries.
+    continuum: None when the lattice is the whole specimen; else the elastic continuum
+    around it (continuum/region.ElasticRegion): the lattice is a zone of the specimen.
     """
 
     width: float
@@ -45,6 +47,7 @@ class Lattice:
     method: str = "grid"
     spacing: float = 0.0
     info: dict = field(default_factory=dict, compare=False)
+    continuum: object | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self):
         object.__setattr__(self, "facet_cells", np.asarray(self.facet_cells, dtype=np.int64))

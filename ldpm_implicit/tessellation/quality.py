@@ -41,7 +41,9 @@ def containment(lattice: Lattice, meso: Mesostructure, n_samples: int = 200) -> 
     """
     samples = boundary(meso.x, meso.y, meso.a, meso.b, meso.m, meso.angle, n_samples)
     pieces, valid = _cell_pieces(lattice)
-    c = lattice.centres[:, None, None, :]                 # (N, 1, 1, 2)
+    # (cells 0 .. N-1 are the particles'; a continuum's bearing bodies follow them)
+    pieces, valid = pieces[:meso.n], valid[:meso.n]
+    c = lattice.centres[:meso.n, None, None, :]           # (N, 1, 1, 2)
     p = samples[:, :, None, :]                            # (N, S, 1, 2)
     q0 = pieces[:, None, :, 0, :]                         # (N, 1, K, 2)
     q1 = pieces[:, None, :, 1, :]
