@@ -17,7 +17,10 @@ the full lattice's, and writes docs/figures/adaptive_error_time.png (error again
 adaptive_curves.png (P-CMOD of the largest depth) with ``--figures``.
 
 Run: .venv/bin/python benchmarks/bench_adaptive.py OUT [--depths 93,215,500] [--seeds 1,2,3]
-[--thresholds 0.3,0.5,0.7] [--figures]; rows already in OUT/rows.jsonl are not rerun.
+[--thresholds 0.3,0.5,0.7] [--models full,adaptive,paired] [--reuse ROWS] [--figures];
+rows already in OUT/rows.jsonl are not rerun; ``--reuse``: a rows.jsonl whose rows of the
+models not asked for join the tables (the full runs of an earlier commit, where the code of
+``adaptive = false`` did not change: make run byte for byte).
 """
 
 from __future__ import annotations
@@ -30,10 +33,13 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 CALIBRATED = {"sigma_t": 4.34, "l_t": 263.9}     # docs/validation.md's calibration
+CAP_S = 1200.0    # a run's wall-time cap (s): a run stalled on a plateau stops, incomplete
 AGGREGATES = {"d_min": 4.0, "d_max": 10.0, "fraction": 0.36, "grading": "fuller",
               "fuller_exponent": 0.5, "enlargement": {"absolute": 1.0}}
 
@@ -43,6 +49,7 @@ def beam_case(depth: float, seed: int, model: str, threshold: float):
 
     spec = importlib_beam()(depth, AGGREGATES, seed)
     spec["material"] = dict(CALIBRATED)
+    spec["solver"] = {"max_wall_time": CAP_S}
     if model != "full":
         spec["model"] = {"adaptive": True, "threshold": threshold,
                          "zone_aggregates": "whole" if model == "paired" else "own"}
@@ -88,78 +95,125 @@ def key(r: dict) -> tuple:
     return (r["depth"], r["seed"], r["model"], r["threshold"])
 
 
-def tables(rows: list[dict]) -> str:
-    """docs/adaptive.md's table: per depth and model, the means over the seeds and their
-    errors against the full lattice's mean (and the paired errors seed by seed)."""
-    import numpy as np
+JUMP = 0.1     # a step that drops the load by more than this x the peak: the trace ends
 
-    lines = ["| D (mm) | model | threshold | seeds | peak (N/mm) | error | work of fracture "
-             "(N/mm) | error | traced | wall (s) | x full | cells | DOFs | memory (GB) | "
-             "continuum s1 / sigma_t |", "|" + "---|" * 15]
+
+def traced_extent(curve) -> float:
+    """The CMOD (mm) up to which a run's P-CMOD curve is followed: the row before the first
+    step that drops the load by more than JUMP x its peak."""
+    load, cmod = curve["load"], curve["cmod"]
+    peak = load.max()
+    drops = np.flatnonzero(load[:-1] - load[1:] > JUMP * peak)
+    end = drops[0] if drops.size else len(load) - 1
+    return float(np.max(cmod[:end + 1]))
+
+
+def work_to(curve, cmod_c: float) -> float:
+    """External work (N mm per mm) when the CMOD first reaches cmod_c (interpolated)."""
+    cmod, work = curve["cmod"], curve["external_work"]
+    k = int(np.argmax(cmod >= cmod_c)) if np.any(cmod >= cmod_c) else len(cmod) - 1
+    if k == 0:
+        return float(work[0])
+    t = (cmod_c - cmod[k - 1]) / max(cmod[k] - cmod[k - 1], 1e-300)
+    return float(work[k - 1] + min(max(t, 0.0), 1.0) * (work[k] - work[k - 1]))
+
+
+def read(r: dict):
+    return np.genfromtxt(Path(r["folder"]) / "curve.csv", delimiter=",", names=True,
+                         dtype=None, encoding=None)
+
+
+def compare(rows: list[dict], depth: float):
+    """The full runs of ``depth`` by seed, and per (model, threshold) the errors seed by seed
+    against the full run of the same seed, over the seeds where both finished: the peak,
+    and the work to the common CMOD (the smaller of the two runs' traced extents: a run
+    whose control jumped from the softening branch to the unloaded one has no tail to
+    compare); the wall time (summed over those seeds, against the full runs')."""
+    full = {r["seed"]: r for r in rows if r["depth"] == depth and r["model"] == "full"
+            and r["status"] == "finished"}
+    out = []
+    for model, th in sorted({(r["model"], r["threshold"]) for r in rows
+                             if r["depth"] == depth and r["model"] != "full"}):
+        g = [r for r in rows if r["depth"] == depth and r["model"] == model
+             and r["threshold"] == th]
+        ok = [r for r in g if r["status"] == "finished" and r["seed"] in full]
+        stats = {"model": model, "threshold": th, "runs": len(g), "ok": ok, "peak": [],
+                 "work": [], "cmod": []}
+        for r in ok:
+            f = full[r["seed"]]
+            cf, cr = read(f), read(r)
+            c = min(traced_extent(cf), traced_extent(cr))
+            stats["peak"].append(r["peak_load"] / f["peak_load"] - 1)
+            stats["work"].append(work_to(cr, c) / work_to(cf, c) - 1)
+            stats["cmod"].append(c)
+        if ok:
+            stats["wall"] = (np.sum([r["wall_s"] for r in ok])
+                             / np.sum([full[r["seed"]]["wall_s"] for r in ok]))
+        out.append(stats)
+    return full, out
+
+
+def tables(rows: list[dict]) -> str:
+    """docs/adaptive.md's table (``compare``'s numbers per depth, model and threshold: the
+    mean error and its range over the seeds; cells, DOFs, memory and the continuum's
+    largest averaged stress)."""
+    lines = ["| D (mm) | model | threshold | seeds (finished / run) | peak: mean error "
+             "(range) | work to the common CMOD: mean error (range) | common CMOD (mm) | "
+             "wall time / full's | cells / full's | DOFs | memory (GB) | continuum s1 / "
+             "sigma_t (max) |", "|" + "---|" * 12]
     for depth in sorted({r["depth"] for r in rows}):
-        at = [r for r in rows if r["depth"] == depth and r["status"] == "finished"]
-        full = [r for r in at if r["model"] == "full"]
+        full, groups = compare(rows, depth)
         if not full:
             continue
-        fp = np.mean([r["peak_load"] for r in full])
-        fw = np.mean([r["work_of_fracture"] for r in full])
-        ft = np.mean([r["wall_s"] for r in full])
-        groups = sorted({(r["model"], r["threshold"]) for r in at},
-                        key=lambda g: (g[0] != "full", g[0], g[1] or 0))
-        for model, th in groups:
-            g = [r for r in at if r["model"] == model and r["threshold"] == th]
-            p = np.mean([r["peak_load"] for r in g])
-            w = np.mean([r["work_of_fracture"] for r in g])
-            t = np.mean([r["wall_s"] for r in g])
-            s1 = [r["continuum_max_over_sigma_t"] for r in g
-                  if r["continuum_max_over_sigma_t"] is not None]
+        fr = list(full.values())
+        runs = len([r for r in rows if r["depth"] == depth and r["model"] == "full"])
+        lines.append(f"| {depth:g} | full | – | {len(fr)} / {runs} | "
+                     f"{np.mean([r['peak_load'] for r in fr]):.1f} N/mm | – | – | "
+                     f"{np.mean([r['wall_s'] for r in fr]):.1f} s | "
+                     f"{np.mean([r['cells'] for r in fr]):.0f} cells | "
+                     f"{np.mean([r['n_dofs'] for r in fr]):.0f} | "
+                     f"{max(r['max_rss_GB'] for r in fr):.2f} | – |")
+        for g in groups:
+            ok, pe, we = g["ok"], g["peak"], g["work"]
+            head = f"| {depth:g} | {g['model']} | {g['threshold']:g} | {len(ok)} / {g['runs']} |"
+            if not ok:
+                lines.append(head + " |" * 8)
+                continue
+            cells = np.mean([r["cells"] / full[r["seed"]]["cells"] for r in ok])
+            s1 = max(r["continuum_max_over_sigma_t"] or 0 for r in ok)
             lines.append(
-                f"| {depth:g} | {model} | {th if th is not None else '–'} | {len(g)} | "
-                f"{p:.2f} | {p / fp - 1:+.1%} | {w:.4f} | {w / fw - 1:+.1%} | "
-                f"{sum(bool(r['traced']) for r in g)}/{len(g)} | {t:.1f} | {t / ft:.3f} | "
-                f"{np.mean([r['cells'] for r in g]):.0f} | "
-                f"{np.mean([r['n_dofs'] for r in g]):.0f} | "
-                f"{max(r['max_rss_GB'] for r in g):.2f} | "
-                f"{max(s1):.2f} |" if s1 else
-                f"| {depth:g} | {model} | – | {len(g)} | {p:.2f} | – | {w:.4f} | – | "
-                f"{sum(bool(r['traced']) for r in g)}/{len(g)} | {t:.1f} | 1 | "
-                f"{np.mean([r['cells'] for r in g]):.0f} | "
-                f"{np.mean([r['n_dofs'] for r in g]):.0f} | "
-                f"{max(r['max_rss_GB'] for r in g):.2f} | – |")
+                f"{head} {np.mean(pe):+.1%} ({min(pe):+.1%} … {max(pe):+.1%}) | "
+                f"{np.mean(we):+.1%} ({min(we):+.1%} … {max(we):+.1%}) | "
+                f"{min(g['cmod']):.3f}–{max(g['cmod']):.3f} | {g['wall']:.3f} | "
+                f"{cells:.2f} | {np.mean([r['n_dofs'] for r in ok]):.0f} | "
+                f"{max(r['max_rss_GB'] for r in ok):.2f} | {s1:.2f} |")
     return "\n".join(lines)
 
 
 def figures(rows: list[dict], docs: Path) -> None:
-    """Error of the peak and of the work of fracture against the wall time over the full
-    lattice's (means over the seeds), and the P-CMOD curves of the largest depth."""
+    """|mean error| of the peak and of the work to the common CMOD against the wall time
+    over the full lattice's (``compare``), and the P-CMOD curves of the largest depth."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.6))
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
     marks = {"adaptive": "o", "paired": "s"}
+    colours = {93.0: "C0", 215.0: "C1", 500.0: "C2"}
     for depth in sorted({r["depth"] for r in rows}):
-        at = [r for r in rows if r["depth"] == depth and r["status"] == "finished"]
-        full = [r for r in at if r["model"] == "full"]
-        if not full:
-            continue
-        fp = np.mean([r["peak_load"] for r in full])
-        fw = np.mean([r["work_of_fracture"] for r in full])
-        ft = np.mean([r["wall_s"] for r in full])
-        for model, m in marks.items():
-            for th in sorted({r["threshold"] for r in at if r["model"] == model}):
-                g = [r for r in at if r["model"] == model and r["threshold"] == th]
-                t = np.mean([r["wall_s"] for r in g]) / ft
-                for ax, name, ref in ((axes[0], "peak_load", fp),
-                                      (axes[1], "work_of_fracture", fw)):
-                    err = abs(np.mean([r[name] for r in g]) / ref - 1)
-                    ax.plot(t, 100 * err, m, ms=6, label=f"D {depth:g} {model} {th:g}")
-    for ax, title in zip(axes, ("peak load", "work of fracture")):
+        _, groups = compare(rows, depth)
+        for g in groups:
+            if not g["ok"]:
+                continue
+            for ax, name in ((axes[0], "peak"), (axes[1], "work")):
+                ax.plot(g["wall"], 100 * abs(np.mean(g[name])), marks[g["model"]],
+                        color=colours.get(depth, "k"), ms=4 + 4 * g["threshold"],
+                        label=f"D {depth:g} {g['model']} {g['threshold']:g}")
+    for ax, title in zip(axes, ("peak load", "work to the common CMOD")):
         ax.set_xscale("log")
         ax.set_xlabel("wall time / the full lattice's")
-        ax.set_ylabel(f"|error| of the {title} (%)")
+        ax.set_ylabel(f"|mean error| of the {title} (%)")
         ax.grid(alpha=0.3, which="both")
     axes[1].legend(fontsize=5, ncol=2)
     fig.tight_layout()
@@ -170,10 +224,9 @@ def figures(rows: list[dict], docs: Path) -> None:
     for r in rows:
         if r["depth"] != depth or r["seed"] != 1 or r["status"] != "finished":
             continue
-        data = np.genfromtxt(Path(r["folder"]) / "curve.csv", delimiter=",", names=True,
-                             dtype=None, encoding=None)
+        data = read(r)
         label = r["model"] + ("" if r["threshold"] is None else f" {r['threshold']:g}")
-        ax.plot(data["cmod"], data["load"], lw=1.2 if r["model"] == "full" else 0.8,
+        ax.plot(data["cmod"], data["load"], lw=1.4 if r["model"] == "full" else 0.8,
                 label=label)
     ax.set_xlabel("CMOD (mm)")
     ax.set_ylabel("load P (N/mm)")
@@ -193,6 +246,7 @@ def main() -> None:
     ap.add_argument("--thresholds", default="0.3,0.5,0.7")
     ap.add_argument("--models", default="full,adaptive,paired")
     ap.add_argument("--figures", action="store_true")
+    ap.add_argument("--reuse", type=Path)
     ap.add_argument("--one", nargs=4, metavar=("DEPTH", "SEED", "MODEL", "THRESHOLD"))
     a = ap.parse_args()
     a.out.mkdir(parents=True, exist_ok=True)
@@ -203,6 +257,15 @@ def main() -> None:
     store = a.out / "rows.jsonl"
     rows = [json.loads(x) for x in store.read_text().splitlines()] if store.exists() else []
     done = {key(r) for r in rows}
+    if a.reuse is not None:
+        asked = set(a.models.split(","))
+        for line in a.reuse.read_text().splitlines():
+            r = json.loads(line)
+            if r["model"] not in asked and key(r) not in done:
+                rows.append(r)
+                done.add(key(r))
+                with open(store, "a") as fh:
+                    fh.write(line + "\n")
     for depth in (float(x) for x in a.depths.split(",")):
         for seed in (int(x) for x in a.seeds.split(",")):
             for model in a.models.split(","):

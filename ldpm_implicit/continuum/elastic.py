@@ -191,6 +191,22 @@ def principal_max(sigma: np.ndarray) -> np.ndarray:
     return c + r
 
 
+def averaging_matrix(mesh: RegionMesh, radius: float) -> sp.csr_matrix:
+    """(t, t): row e averages element values over the elements whose centroids lie within
+    ``radius`` (mm) of e's, area-weighted (the stress measure of the zone: below the
+    aggregate's size one element's stress means nothing, and it is singular at a notch's
+    tip or a shared node)."""
+    from scipy.spatial import cKDTree
+
+    centroid = mesh.points[mesh.triangles].mean(axis=1)
+    area = triangle_areas(mesh)
+    pairs = cKDTree(centroid).query_pairs(radius, output_type="ndarray")
+    i = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(len(area))])
+    j = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(len(area))])
+    A = sp.csr_matrix((area[j], (i, j)), shape=(len(area),) * 2)
+    return sp.diags(1.0 / np.asarray(A.sum(axis=1)).ravel()) @ A
+
+
 def triangle_areas(mesh: RegionMesh) -> np.ndarray:
     p = mesh.points[mesh.triangles]
     return 0.5 * np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])

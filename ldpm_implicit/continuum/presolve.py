@@ -16,9 +16,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse.linalg as spla
-from scipy.spatial import cKDTree
 
-from .elastic import ElasticConstants, element_strains, principal_max, stiffness, triangle_areas
+from .elastic import (
+    ElasticConstants,
+    averaging_matrix,
+    element_strains,
+    principal_max,
+    stiffness,
+)
 from .mesh import RegionMesh
 
 
@@ -105,16 +110,7 @@ def bending_presolve(length: float, depth: float, supports, load_plate, notch_de
 
 
 def averaged_principal(mesh: RegionMesh, sigma: np.ndarray, radius: float) -> np.ndarray:
-    """Per element, the largest principal stress of the area-weighted mean stress over the
-    elements whose centroids lie within ``radius``, over its maximum (tension positive)."""
-    centroid = mesh.points[mesh.triangles].mean(axis=1)
-    area = triangle_areas(mesh)
-    tree = cKDTree(centroid)
-    pairs = tree.query_pairs(radius, output_type="ndarray")
-    i = np.concatenate([pairs[:, 0], pairs[:, 1], np.arange(len(area))])
-    j = np.concatenate([pairs[:, 1], pairs[:, 0], np.arange(len(area))])
-    w = area[j]
-    mean = np.column_stack([np.bincount(i, w * sigma[j, k], len(area)) for k in range(3)])
-    mean /= np.bincount(i, w, len(area))[:, None]
-    s1 = principal_max(mean)
+    """Per element, the largest principal stress of the mean stress over ``radius``
+    (elastic.averaging_matrix), over its maximum (tension positive)."""
+    s1 = principal_max(averaging_matrix(mesh, radius) @ sigma)
     return s1 / s1.max()

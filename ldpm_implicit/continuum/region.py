@@ -12,6 +12,7 @@ from ..tessellation.lattice import BOTTOM, LEFT, RIGHT, TOP, Lattice
 from .elastic import (
     CondensedSide,
     ElasticConstants,
+    averaging_matrix,
     condense,
     element_strains,
     platen_ties,
@@ -28,13 +29,15 @@ class ElasticRegion:
     """The condensed continuum of a zone's lattice: ``K`` (n_dofs, n_dofs; N/mm per mm),
     ``sides`` (continuum/elastic.CondensedSide, the left's then the right's), ``constants``,
     ``offset`` (mm: the zone's x = the specimen's x - offset), ``bodies``: the cell ids of
-    its bearings' bodies (``bearing_bodies``: not particles; their rotations are held)."""
+    its bearings' bodies (``bearing_bodies``: not particles; their rotations are held),
+    ``averaging``: per side, elastic.averaging_matrix of its stress measure."""
 
     K: sp.csr_matrix
     sides: tuple[CondensedSide, ...]
     constants: ElasticConstants
     offset: float = 0.0
     bodies: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    averaging: tuple = ()
 
     def force(self, q: np.ndarray) -> np.ndarray:
         """(n_dofs,) its internal force on the lattice's DOFs."""
@@ -50,8 +53,14 @@ class ElasticRegion:
         return [element_strains(s.mesh, s.displacements(q)) @ C.T for s in self.sides]
 
     def max_principal(self, q: np.ndarray) -> float:
-        """MPa: the largest principal stress over its elements."""
-        return max(float(principal_max(s).max()) for s in self.stresses(q))
+        """MPa: the largest principal stress over its elements of the stress averaged as
+        ``averaging`` says (the zone's measure; one element's own, without it). Measured on
+        a D = 215 mm beam: the thin elements between the face and the shared centres carried
+        1.0 MPa at the first step where the averaged measure was 0.46."""
+        sig = self.stresses(q)
+        if self.averaging:
+            sig = [A @ s for A, s in zip(self.averaging, sig)]
+        return max(float(principal_max(s).max()) for s in sig)
 
     @property
     def n_nodes(self) -> int:
@@ -65,7 +74,8 @@ class ElasticRegion:
 
 def surround(lattice: Lattice, length: float, offset: float, constants: ElasticConstants,
              supports: Intervals = (), size: float | None = None, top: Intervals = (),
-             platens: tuple[bool, bool] = (False, False)) -> Lattice:
+             platens: tuple[bool, bool] = (False, False), radius: float | None = None
+             ) -> Lattice:
     """The zone ``lattice`` (a strip tessellated alone, at x = ``offset`` in a specimen of
     ``length``, mm) completed to the whole specimen by a continuum (``Lattice.continuum``):
     one side's mesh left of it, one right (none where the strip reaches the end), elements
@@ -73,7 +83,8 @@ def surround(lattice: Lattice, length: float, offset: float, constants: ElasticC
     facets trimmed (mesh.trim_chain); the face nodes under the bearing strips ``supports``
     (bottom) and ``top`` (specimen x ranges) on bearing bodies (``bearing_bodies``), or,
     ``platens`` (bottom, top), every node of the bottom (top) face on a frictionless
-    platen (elastic.platen_ties: a specimen between platens)."""
+    platen (elastic.platen_ties: a specimen between platens). ``radius`` (mm): of the
+    continuum's stress measure (ElasticRegion.max_principal; None: its own elements')."""
     if size is None:
         size = float(np.sqrt(lattice.cell_area.mean()))
     zone_bottom = tuple((lo - offset, hi - offset) for lo, hi in supports)
@@ -100,7 +111,9 @@ def surround(lattice: Lattice, length: float, offset: float, constants: ElasticC
     K = K.tocsr()
     K.sum_duplicates()
     K.sort_indices()
-    return replace(out, continuum=ElasticRegion(K, tuple(sides), constants, offset, bodies))
+    averaging = tuple(averaging_matrix(s.mesh, radius) for s in sides) if radius else ()
+    return replace(out, continuum=ElasticRegion(K, tuple(sides), constants, offset, bodies,
+                                                averaging))
 
 
 def bearing_bodies(lattice: Lattice, meshes, bottom: Intervals, top: Intervals):

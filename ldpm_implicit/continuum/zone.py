@@ -7,6 +7,8 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
+import numpy as np
+
 from ..geometry.placement import Mesostructure
 from ..geometry.superellipse import half_extents
 from .elastic import ElasticConstants
@@ -40,6 +42,14 @@ def cut_mesostructure(meso: Mesostructure, x0: float, x1: float) -> Mesostructur
     fields = {k: getattr(meso, k)[keep] for k in ("y", "a", "b", "m", "angle", "interval",
                                                    "a_enl", "b_enl")}
     return replace(meso, width=x1 - x0, x=meso.x[keep] - x0, **fields)
+
+
+def on_grid(zone: Zone, spacing: float) -> Zone:
+    """The zone widened about its centre until x0 is a multiple of the tessellation's grid
+    ``spacing`` (mm): the zone's grid points are then the whole specimen's (the grid's
+    columns start at x = 0), and so, away from its cut faces, are its cells."""
+    x0 = np.floor(zone.x0 / spacing + 1e-9) * spacing
+    return replace(zone, x0=float(x0), x1=float(zone.x1 + (zone.x0 - x0)))
 
 
 def zone_case(case, zone: Zone):
@@ -81,7 +91,8 @@ def zone_lattice(case, meso_whole: Mesostructure | None = None):
     t0 = time.perf_counter()
     load = case.require_loading()
     scene = scene_for(load.kind)
-    zone = scene.zone(load, case.specimen, case.aggregates.d_max, case.model.threshold)
+    zone = on_grid(scene.zone(load, case.specimen, case.aggregates.d_max,
+                              case.model.threshold), case.spacing())
     sub = zone_case(case, zone)
     t1 = time.perf_counter()
     if meso_whole is not None:
@@ -97,7 +108,7 @@ def zone_lattice(case, meso_whole: Mesostructure | None = None):
     if edit is not None:
         lattice = edit(raw, load)
     lattice = surround(lattice, case.specimen.width, zone.x0, constants, zone.bottom,
-                       top=zone.top)
+                       top=zone.top, radius=case.aggregates.d_max)
     region = lattice.continuum
     t4 = time.perf_counter()
     summary = {"x0_mm": zone.x0, "x1_mm": zone.x1, "width_mm": zone.width,
@@ -112,15 +123,3 @@ def zone_lattice(case, meso_whole: Mesostructure | None = None):
                                **{k: float(v) for k, v in times.items()},
                                "tessellation_s": t3 - t2, "continuum_s": t4 - t3}}
     return lattice, meso, zone, summary
-
-
-def zone_counts(lattice) -> dict:
-    """What a run reports of its two regions' sizes."""
-    region = lattice.continuum
-    return {"discrete_cells": int(lattice.n_cells), "discrete_dofs": 3 * int(lattice.n_cells),
-            "continuum_nodes": 0 if region is None else region.n_nodes,
-            "continuum_elements": 0 if region is None else region.n_elements}
-
-
-__all__ = ["Zone", "cut_mesostructure", "lattice_constants", "zone_case", "zone_counts",
-           "zone_lattice"]

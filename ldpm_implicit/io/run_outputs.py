@@ -58,7 +58,8 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
 
 def continuum_report(summary: dict, book: dict, lattice, case) -> None:
     """What a run with a continuum says of it (summary.json's ``zone``): its largest
-    principal stress over the run against the facets' tensile strength, and a note among
+    principal stress over the run (of the stress averaged over d_max, the zone's measure:
+    ElasticRegion.max_principal) against the facets' tensile strength, and a note among
     the failures where it passed ``[model] threshold`` x that strength, the stress the zone
     was chosen to keep the continuum below (the continuum stayed elastic there, which
     concrete would not have)."""
