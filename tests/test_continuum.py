@@ -261,3 +261,37 @@ def test_model_table_errors(model, message):
                         "aggregates": AGG_SMALL, "loading": {"kind": "compression"},
                         "model": model})
     assert message in str(err.value)
+
+
+def test_zone_cut_from_the_whole_has_the_whole_lattices_cells():
+    """zone_aggregates = "whole": away from the zone's cut faces (by 2 d_max) its cells are
+    the full lattice's (the zone's x0 on the grid: continuum.zone.on_grid), so that a paired
+    comparison measures the continuum and not another tessellation."""
+    case = _beam_case(1, 0.5)
+    meso, _ = generate_mesostructure(case)
+    full = tessellate_raw(case, meso)
+    lattice, zmeso, zone, _ = zone_lattice(case, meso)
+    assert zone.x0 / case.spacing() == pytest.approx(round(zone.x0 / case.spacing()), abs=1e-9)
+    inner = np.flatnonzero((zmeso.x > 20.0) & (zmeso.x < zone.width - 20.0))
+    assert inner.size > 20
+    where = {(round(x, 9), round(y, 9)): k for k, (x, y) in enumerate(zip(meso.x, meso.y))}
+    match = [where[(round(zmeso.x[k] + zone.x0, 9), round(zmeso.y[k], 9))] for k in inner]
+    rel = np.abs(lattice.cell_area[inner] / full.cell_area[match] - 1)
+    # measured: 40 of 46 equal to the bit, the others a grid triangle apart (0.27 % at most:
+    # grid points equidistant from two particles, resolved apart by the shift's rounding);
+    # off the grid by a fraction of its spacing, every cell's outline moves
+    assert np.mean(rel < 1e-12) > 0.8
+    assert rel.max() < 0.01
+
+
+def test_averaging_keeps_a_uniform_field():
+    """The continuum's stress measure averages: a uniform field stays as it is, a spike on
+    one element is spread over the elements within the radius."""
+    from ldpm_implicit.continuum.elastic import averaging_matrix
+
+    mesh = notched_beam_mesh(60.0, 20.0, 2.0)
+    A = averaging_matrix(mesh, 5.0)
+    assert np.allclose(A @ np.full(A.shape[0], 3.0), 3.0)
+    spike = np.zeros(A.shape[0])
+    spike[len(spike) // 2] = 1.0
+    assert 0 < (A @ spike).max() < 0.2
