@@ -123,6 +123,17 @@ def read(r: dict):
                          dtype=None, encoding=None)
 
 
+def usable(r: dict) -> bool:
+    """A run whose curve passed its peak (below 0.9 x it after it): its peak and its traced
+    work are measured, also when its control failed later on the softening branch (a
+    failure is counted in the table's seeds column)."""
+    if not (Path(r["folder"]) / "curve.csv").exists():
+        return False
+    load = read(r)["load"]
+    k = int(np.argmax(load))
+    return bool(k < len(load) - 1 and load[k + 1:].min() < 0.9 * load[k])
+
+
 def compare(rows: list[dict], depth: float):
     """The full runs of ``depth`` by seed, and per (model, threshold) the errors seed by seed
     against the full run of the same seed, over the seeds where both finished: the peak,
@@ -130,14 +141,15 @@ def compare(rows: list[dict], depth: float):
     whose control jumped from the softening branch to the unloaded one has no tail to
     compare); the wall time (summed over those seeds, against the full runs')."""
     full = {r["seed"]: r for r in rows if r["depth"] == depth and r["model"] == "full"
-            and r["status"] == "finished"}
+            and usable(r)}
     out = []
     for model, th in sorted({(r["model"], r["threshold"]) for r in rows
                              if r["depth"] == depth and r["model"] != "full"}):
         g = [r for r in rows if r["depth"] == depth and r["model"] == model
              and r["threshold"] == th]
-        ok = [r for r in g if r["status"] == "finished" and r["seed"] in full]
-        stats = {"model": model, "threshold": th, "runs": len(g), "ok": ok, "peak": [],
+        ok = [r for r in g if usable(r) and r["seed"] in full]
+        stats = {"model": model, "threshold": th, "runs": len(g), "ok": ok,
+                 "finished": sum(r["status"] == "finished" for r in g), "peak": [],
                  "work": [], "cmod": []}
         for r in ok:
             f = full[r["seed"]]
@@ -157,7 +169,7 @@ def tables(rows: list[dict]) -> str:
     """docs/adaptive.md's table (``compare``'s numbers per depth, model and threshold: the
     mean error and its range over the seeds; cells, DOFs, memory and the continuum's
     largest averaged stress)."""
-    lines = ["| D (mm) | model | threshold | seeds (finished / run) | peak: mean error "
+    lines = ["| D (mm) | model | threshold | seeds (compared / finished / run) | peak: mean error "
              "(range) | work to the common CMOD: mean error (range) | common CMOD (mm) | "
              "wall time / full's | cells / full's | DOFs | memory (GB) | continuum s1 / "
              "sigma_t (max) |", "|" + "---|" * 12]
@@ -166,8 +178,9 @@ def tables(rows: list[dict]) -> str:
         if not full:
             continue
         fr = list(full.values())
-        runs = len([r for r in rows if r["depth"] == depth and r["model"] == "full"])
-        lines.append(f"| {depth:g} | full | – | {len(fr)} / {runs} | "
+        runs = [r for r in rows if r["depth"] == depth and r["model"] == "full"]
+        done = sum(r["status"] == "finished" for r in runs)
+        lines.append(f"| {depth:g} | full | – | {len(fr)} / {done} / {len(runs)} | "
                      f"{np.mean([r['peak_load'] for r in fr]):.1f} N/mm | – | – | "
                      f"{np.mean([r['wall_s'] for r in fr]):.1f} s | "
                      f"{np.mean([r['cells'] for r in fr]):.0f} cells | "
@@ -175,7 +188,8 @@ def tables(rows: list[dict]) -> str:
                      f"{max(r['max_rss_GB'] for r in fr):.2f} | – |")
         for g in groups:
             ok, pe, we = g["ok"], g["peak"], g["work"]
-            head = f"| {depth:g} | {g['model']} | {g['threshold']:g} | {len(ok)} / {g['runs']} |"
+            head = (f"| {depth:g} | {g['model']} | {g['threshold']:g} | {len(ok)} / "
+                    f"{g['finished']} / {g['runs']} |")
             if not ok:
                 lines.append(head + " |" * 8)
                 continue
@@ -222,7 +236,7 @@ def figures(rows: list[dict], docs: Path) -> None:
     depth = max(r["depth"] for r in rows)
     fig, ax = plt.subplots(figsize=(5.5, 3.8))
     for r in rows:
-        if r["depth"] != depth or r["seed"] != 1 or r["status"] != "finished":
+        if r["depth"] != depth or r["seed"] != 1 or not usable(r):
             continue
         data = read(r)
         label = r["model"] + ("" if r["threshold"] is None else f" {r['threshold']:g}")
