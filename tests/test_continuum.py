@@ -295,3 +295,38 @@ def test_averaging_keeps_a_uniform_field():
     spike = np.zeros(A.shape[0])
     spike[len(spike) // 2] = 1.0
     assert 0 < (A @ spike).max() < 0.2
+
+
+def test_coupled_model_on_two_mpi_ranks_is_the_serial_one(tmp_path):
+    """The continuum's matrix joins the pattern on every rank and its values on rank 0
+    only (mechanics/assembly.py): an elastic adaptive beam on two ranks has the serial
+    stiffness to 1e-10 (a nonlinear D = 93 mm run measured the same: peak and work to 1e-13)."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    from ldpm_implicit import api
+
+    if shutil.which("mpiexec") is None:
+        pytest.skip("mpiexec not installed")
+    text = ("seed = 1\n[specimen]\nwidth = 223.2\nheight = 93.0\n[aggregates]\n"
+            "d_min = 4.0\nd_max = 10.0\nfraction = 0.36\n[material]\nlaw = 'elastic'\n"
+            "[loading]\nkind = 'three_point_bending'\nspan = 202.4\nbearing_width = 9.3\n"
+            "displacement = 0.01\n[notch]\ndepth = 27.9\n[model]\nadaptive = true\n")
+    path = tmp_path / "beam.toml"
+    path.write_text(text)
+    serial = api.run(Case.load(path), tmp_path / "serial").summary
+    env = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+               OMPI_MCA_rmaps_base_oversubscribe="1", MPLBACKEND="Agg")
+    r = subprocess.run(["mpiexec", "-n", "2", sys.executable, "-m", "ldpm_implicit.cli", "run",
+                        str(path), "-o", str(tmp_path / "mpi"), "-q"],
+                       capture_output=True, text=True, env=env, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    par = json.loads((tmp_path / "mpi" / "summary.json").read_text())
+    assert serial["zone"]["share_of_specimen"] < 0.5
+    for key in ("n_cells", "continuum_elements", "x0_mm"):
+        assert par["zone"][key] == serial["zone"][key]
+    assert np.isfinite(serial["E_affine_lattice"])
+    assert par["stiffness"] == pytest.approx(serial["stiffness"], rel=1e-10)

@@ -175,17 +175,23 @@ def evaluate_reference(model: Model, eps, state: FacetState, points: np.ndarray,
 def affine_elastic_constants(lattice, params: FacetParams) -> dict[str, float]:
     """E, nu of the lattice under an affine strain (the Voigt bound, plane, unit thickness):
     C = (1/A) sum_p w_p E0 (a a^T + alpha b b^T), eps_N = a . eps, eps_T = b . eps, with
-    e = (c_j - c_i)/l; plus the ideal-network relations of docs/theory.md."""
+    e = (c_j - c_i)/l; plus the ideal-network relations of docs/theory.md. A zone's lattice:
+    its cells' points only (not those of its continuum's bearing bodies, which sit on their
+    plate: no strut)."""
     kin_pf = lattice.point_facet
     e = lattice.other_centre() - lattice.centres[lattice.facet_cells[:, 0]]
-    e = (e / np.hypot(*e.T)[:, None])[kin_pf]
-    n, t = lattice.point_normal, lattice.point_tangent
+    length = np.hypot(*e.T)
+    e = (e / np.where(length > 0, length, 1.0)[:, None])[kin_pf]
+    n, t, point_length = lattice.point_normal, lattice.point_tangent, lattice.point_length
+    if lattice.continuum is not None:
+        cells = ~np.isin(lattice.point_cells[:, 0], lattice.continuum.bodies)
+        e, n, t, point_length, kin_pf = (v[cells] for v in (e, n, t, point_length, kin_pf))
 
     def voigt(v):   # v^T eps e for eps in Voigt (xx, yy, gamma_xy)
         return np.column_stack([v[:, 0] * e[:, 0], v[:, 1] * e[:, 1],
                                 0.5 * (v[:, 0] * e[:, 1] + v[:, 1] * e[:, 0])])
 
-    w = lattice.point_length * lattice.lij[kin_pf]
+    w = point_length * lattice.lij[kin_pf]
     a, b = voigt(n), voigt(t)
     area = lattice.width * lattice.height
     C = params.E0 * (np.einsum("p,pi,pj->ij", w, a, a)
