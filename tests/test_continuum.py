@@ -330,3 +330,20 @@ def test_coupled_model_on_two_mpi_ranks_is_the_serial_one(tmp_path):
         assert par["zone"][key] == serial["zone"][key]
     assert np.isfinite(serial["E_affine_lattice"])
     assert par["stiffness"] == pytest.approx(serial["stiffness"], rel=1e-10)
+
+
+def test_implex_on_a_coupled_beam_closes_its_energy():
+    """IMPL-EX (under the CMOD) on the D = 93 mm beam with particles in the zone: its peak
+    the full lattice's within 1 % (measured -0.2 %), and the energy closed within 0.5 %
+    across both regions (the continuum's work in the marked steps' path-integrated account
+    too: without it, +4.3 %)."""
+    from ldpm_implicit import api
+
+    spec = {"seed": 1, "specimen": {"width": 223.2, "height": 93.0}, "aggregates": AGG_BEAM,
+            "loading": {"kind": "three_point_bending", "span": 202.4, "bearing_width": 9.3},
+            "notch": {"depth": 27.9}, "solver": {"scheme": "implex", "control": "cmod"}}
+    full = api.run(Case.from_dict(spec)).summary
+    coupled = api.run(Case.from_dict({**spec, "model": {"adaptive": True,
+                                                         "zone_aggregates": "whole"}})).summary
+    assert coupled["peak_load"] == pytest.approx(full["peak_load"], rel=0.01)
+    assert abs(coupled["energy_residual"]) < 0.005

@@ -123,4 +123,7 @@ def account_path(energy: Energy, system: System, result, q, lam, f_hat,
         work += _point_work(w, state, new)
         state = new
     energy.internal += system.assembler.sum_over_ranks(work.sum())
+    region = model.region
+    if region is not None:      # the continuum's work: its change of energy, exact
+        energy.internal += region.energy(result.q) - region.energy(q)
     _book_dissipation(energy, system, work, result.state)
