@@ -126,7 +126,12 @@ def bearing_bodies(lattice: Lattice, meshes, bottom: Intervals, top: Intervals):
     edge as it does on the lattice's; a plate holding the nodes clamped the beam's ends,
     and a D = 93 mm beam cracked through carried twice its peak again). A body's rotation
     moves nothing (build_model holds it). Returns (lattice, meshes with those nodes shared,
-    the bodies' cell ids)."""
+    the bodies' cell ids).
+
+    Its cost: Newton's steps on the coupled beams failed after their peak in 5 of the
+    benchmark's 54 runs (the residual unchanged as the step was halved to 1e-8), and the one
+    run tried again with these contacts bilateral finished (its ends then clamped: its load
+    rose again in the tail); one rigid block per strip on the same points failed alike."""
     n0 = lattice.n_cells
     platen = lattice.facet_cells[:, 1] < 0
     # (l_ij / 10 made them 10 x stiffer, and the elastic beams of the test 3-6 % stiffer)
