@@ -177,8 +177,8 @@ def test_coupled_elastic_beam_has_the_full_lattices_stiffness():
     """A D = 93 mm notched beam, particles in the zone of threshold 0.5 (36 % of its length)
     cut from the whole beam's aggregates, against the full lattice, three seeds: P/CMOD
     (the crack mouth's compliance, the fracture test's measure) to 1 % on the mean and 2 %
-    each (measured -0.1 ... +0.6 %); P/deflection within 4 % each, 2.5 % on the mean
-    (measured -3.1 ... -0.2 %: the load point's deflection also has the bearings' local
+    each (measured +0.2 ... +1.4 %, mean +0.8 %); P/deflection within 4 % each, 2.5 % on the
+    mean (measured -2.1 ... -0.6 %: the load point's deflection also has the bearings' local
     indentation, which the continuum's bearing bodies reproduce only roughly)."""
     ratios = []
     for seed in (1, 2, 3):
@@ -221,9 +221,10 @@ def test_zone_generated_alone_has_the_whole_specimens_statistics():
 
 def test_adaptive_beam_peak_is_the_full_lattices():
     """The D = 93 mm beam (the validation's calibrated facets) loaded to 5 % of its peak
-    with particles in the zone of threshold 0.7 (31 % of its length, its own aggregates
-    cut from the whole's), against the full lattice: the peak within 3 % (measured +1.1 %
-    on this seed; -0.7 ... +1.1 % over three) and the run in balance."""
+    with particles in the zone of threshold 0.7 (31 % of its length, the whole beam's
+    aggregates in it), against the full lattice: the peak within 3 % (measured +1.3 % on
+    this seed; -0.9 ... +1.3 % over three, benchmarks/bench_adaptive.py) and the run in
+    balance."""
     from ldpm_implicit import api
 
     spec = {"seed": 2, "specimen": {"width": 223.2, "height": 93.0},
