@@ -348,3 +348,15 @@ def test_implex_on_a_coupled_beam_closes_its_energy():
                                                          "zone_aggregates": "whole"}})).summary
     assert coupled["peak_load"] == pytest.approx(full["peak_load"], rel=0.01)
     assert abs(coupled["energy_residual"]) < 0.005
+
+
+def test_a_zone_over_the_whole_beam_is_the_full_lattice():
+    """threshold -> 0: the zone is the whole beam, with no continuum, and the coupled path
+    gives the full lattice's elastic stiffness to the bit's rounding (measured: equal to
+    1e-15), through the same zone code (grid, cut, trim, bearings: none to add)."""
+    case = _beam_case(1, 0.01)
+    meso, _ = generate_mesostructure(case)
+    full = _beam_stiffness(case, tessellate(case, meso))
+    lattice, _, zone, summary = zone_lattice(case, meso)
+    assert summary["share_of_specimen"] == 1.0 and summary["continuum_elements"] == 0
+    assert np.allclose(_beam_stiffness(case, lattice), full, rtol=1e-12)
