@@ -159,7 +159,7 @@ def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
     specimen's ([model] zone_aggregates = "whole": particles.csv and its figures written as
     a full run's), or the zone's own (zone_particles.csv, in the zone's coordinates).
     Returns (meso of the zone, lattice, generation summary, zone summary)."""
-    from .continuum.zone import zone_lattice
+    from .continuum.zone import zone_case, zone_lattice
     from .io.particles import write_particles
     from .io.plots import save_zone
 
@@ -169,8 +169,7 @@ def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
     if case.model.zone_aggregates == "whole":
         whole, gen = generate(case, out, progress, allow_large)
     lattice, meso, zone, info = zone_lattice(case, whole)
-    check_generated(dataclasses.replace(case, specimen=dataclasses.replace(
-        case.specimen, width=zone.width)), meso)
+    check_generated(zone_case(case, zone), meso)
     if out is not None:
         if whole is None:
             write_particles(out / "zone_particles.csv", meso)

@@ -4,8 +4,6 @@ zone and its aggregates."""
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
 
@@ -18,7 +16,12 @@ from ldpm_implicit.continuum.elastic import (
 )
 from ldpm_implicit.continuum.presolve import notched_beam_mesh
 from ldpm_implicit.continuum.region import surround
-from ldpm_implicit.continuum.zone import cut_mesostructure, lattice_constants, zone_lattice
+from ldpm_implicit.continuum.zone import (
+    cut_mesostructure,
+    lattice_constants,
+    zone_case,
+    zone_lattice,
+)
 from ldpm_implicit.errors import CaseError
 from ldpm_implicit.geometry import generate_mesostructure
 from ldpm_implicit.mechanics.cell_stress import cell_stresses
@@ -204,8 +207,7 @@ def test_zone_generated_alone_has_the_whole_specimens_statistics():
     for seed in (1, 2, 3):
         case = _beam_case(seed, 0.5)
         zone = scene_for("three_point_bending").zone(case.loading, case.specimen, 10.0, 0.5)
-        alone = generate_mesostructure(dataclasses.replace(
-            case, specimen=dataclasses.replace(case.specimen, width=zone.width)))[0]
+        alone = generate_mesostructure(zone_case(case, zone))[0]
         cut = cut_mesostructure(generate_mesostructure(case)[0], zone.x0 - 20.0,
                                 zone.x1 + 20.0)
         for meso, store, shift in ((alone, own, 0.0), (cut, whole, 20.0)):

@@ -31,10 +31,9 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .mesh import RegionMesh
+from .mesh import RegionMesh, signed_area2
 
 PLANES = ("stress", "strain")
-
 
 
 @dataclass(frozen=True)
@@ -123,27 +122,29 @@ def platen_ties(mesh: RegionMesh, n_cells: int, reference_x: float, bottom: bool
 
 @dataclass(frozen=True)
 class CondensedSide:
-    """One side's continuum: u = W q_u - Z (X q_u) (mm) for the lattice's DOFs ``used``
-    (q_u = q[used]); W (2n x used) the tied part, Z (2n x r) the eliminated DOFs',
-    X = (Z^T K Z)^-1 Z^T K W."""
+    """One side's continuum: u = W q_u, and at its own DOFs ``own`` u_own = -X q_u (mm),
+    for the lattice's DOFs ``used`` (q_u = q[used]); W (2n x used) the tied part,
+    X = K_oo^-1 (K W)_o."""
 
     mesh: RegionMesh
     used: np.ndarray
     W: sp.csr_matrix
-    Z: sp.csr_matrix
+    own: np.ndarray
     X: np.ndarray
 
     def displacements(self, q: np.ndarray) -> np.ndarray:
         """(n_nodes, 2) mm: the continuum's displacement for the lattice's q."""
         qu = q[self.used]
-        return (self.W @ qu - self.Z @ (self.X @ qu)).reshape(-1, 2)
+        u = self.W @ qu
+        u[self.own] = -(self.X @ qu)
+        return u.reshape(-1, 2)
 
 
 def condense(mesh: RegionMesh, constants: ElasticConstants, tie_list: list[Tie],
              n_dofs: int) -> tuple[sp.csr_matrix, CondensedSide]:
     """The side's stiffness condensed onto the lattice's ``n_dofs`` (sparse, n_dofs^2,
-    K_c = W^T K W - (Z^T K W)^T X: its energy minimised over the DOFs not tied) and what
-    recovers its field."""
+    K_c = W^T K W - (K W)_o^T X: its energy minimised over its own DOFs o, those not tied)
+    and what recovers its field."""
     K = stiffness(mesh, constants)
     n = K.shape[0]
     rows = [t.dof for t in tie_list for _ in t.lattice]
@@ -155,18 +156,18 @@ def condense(mesh: RegionMesh, constants: ElasticConstants, tie_list: list[Tie],
     used, col = np.unique(cols, return_inverse=True)
     W = sp.csr_matrix((vals, (rows, col)), shape=(n, len(used)))
     own = np.setdiff1d(np.arange(n), tied)
-    Z = sp.csr_matrix((np.ones(len(own)), (own, np.arange(len(own)))), shape=(n, len(own)))
     KW = (K @ W).toarray()                         # (n, used): few columns
-    ZKW = Z.T @ KW
-    X = spla.splu((Z.T @ K @ Z).tocsc()).solve(ZKW)
-    S = W.T @ KW - ZKW.T @ X
+    K_oo = K[own][:, own].tocsc()
+    K_oo.eliminate_zeros()       # (the P1 assembly's exact zeros: not in the factorization)
+    X = spla.splu(K_oo).solve(KW[own])
+    S = W.T @ KW - KW[own].T @ X
     S = 0.5 * (S + S.T)              # (symmetric to rounding)
     P = sp.csr_matrix((np.ones(len(used)), (used, np.arange(len(used)))),
                       shape=(n_dofs, len(used)))
     Kc = (P @ sp.csr_matrix(S) @ P.T).tocsr()
     Kc.sum_duplicates()
     Kc.sort_indices()
-    return Kc, CondensedSide(mesh, used, W, Z, X)
+    return Kc, CondensedSide(mesh, used, W, own, X)
 
 
 def element_strains(mesh: RegionMesh, u: np.ndarray) -> np.ndarray:
@@ -175,7 +176,7 @@ def element_strains(mesh: RegionMesh, u: np.ndarray) -> np.ndarray:
     p = mesh.points[mesh.triangles]                    # (t, 3, 2)
     d = u[mesh.triangles]
     x, y = p[:, :, 0], p[:, :, 1]
-    area2 = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
+    area2 = signed_area2(mesh.points, mesh.triangles)
     b = np.stack([y[:, 1] - y[:, 2], y[:, 2] - y[:, 0], y[:, 0] - y[:, 1]], axis=1) / area2[:, None]
     c = np.stack([x[:, 2] - x[:, 1], x[:, 0] - x[:, 2], x[:, 1] - x[:, 0]], axis=1) / area2[:, None]
     exx = np.sum(b * d[:, :, 0], axis=1)
@@ -208,6 +209,4 @@ def averaging_matrix(mesh: RegionMesh, radius: float) -> sp.csr_matrix:
 
 
 def triangle_areas(mesh: RegionMesh) -> np.ndarray:
-    p = mesh.points[mesh.triangles]
-    return 0.5 * np.abs((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-                        - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+    return 0.5 * np.abs(signed_area2(mesh.points, mesh.triangles))

@@ -136,10 +136,15 @@ def trim_chain(lattice: Lattice, side: int) -> Lattice:
                    info={**lattice.info, f"chain_points_trimmed_{side}": int(p.size)})
 
 
-def _counter_clockwise(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+def signed_area2(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    """(t,) twice each triangle's signed area (> 0: counter-clockwise), mm^2."""
     p = points[tri]
-    area2 = ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-             - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+    return ((p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+            - (p[:, 2, 0] - p[:, 0, 0]) * (p[:, 1, 1] - p[:, 0, 1]))
+
+
+def _counter_clockwise(points: np.ndarray, tri: np.ndarray) -> np.ndarray:
+    area2 = signed_area2(points, tri)
     if np.any(np.abs(area2) <= 0):
         raise ValueError("continuum mesh: a degenerate triangle (two chain cells at one "
                          "height)")

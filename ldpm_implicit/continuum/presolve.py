@@ -82,7 +82,8 @@ def bending_presolve(length: float, depth: float, supports, load_plate, notch_de
     breaks = tuple(x for strip in (*supports, *load_plate) for x in strip)
     mesh = notched_beam_mesh(length, depth, max(0.5 * d_max, depth / 60.0), notch_depth,
                              notch_width, breaks)
-    K = stiffness(mesh, ElasticConstants(1.0, nu)).tocsr()
+    constants = ElasticConstants(1.0, nu)
+    K = stiffness(mesh, constants).tocsr()
     n = mesh.n_nodes
     x = mesh.points[:, 0]
     fixed = []
@@ -98,7 +99,7 @@ def bending_presolve(length: float, depth: float, supports, load_plate, notch_de
     free = np.setdiff1d(np.arange(2 * n), fixed)
     u = np.zeros(2 * n)
     u[free] = spla.spsolve(K[free][:, free].tocsc(), load[free])
-    sigma = element_strains(mesh, u.reshape(-1, 2)) @ ElasticConstants(1.0, nu).matrix().T
+    sigma = element_strains(mesh, u.reshape(-1, 2)) @ constants.matrix().T
     ratio = averaged_principal(mesh, sigma, d_max)
     zone = ratio >= threshold
     centroid = mesh.points[mesh.triangles].mean(axis=1)

@@ -47,10 +47,19 @@ class ElasticRegion:
         """Its stored energy (N mm per mm), exact: 1/2 q^T K q."""
         return 0.5 * float(q @ (self.K @ q))
 
+    def fields(self, q: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per side, the nodes' displacements (n, 2; mm) and the elements' stresses (t, 3:
+        sxx, syy, sxy; MPa)."""
+        C = self.constants.matrix()
+        out = []
+        for s in self.sides:
+            u = s.displacements(q)
+            out.append((u, element_strains(s.mesh, u) @ C.T))
+        return out
+
     def stresses(self, q: np.ndarray) -> list[np.ndarray]:
         """Per side, (t, 3) element stresses (sxx, syy, sxy; MPa)."""
-        C = self.constants.matrix()
-        return [element_strains(s.mesh, s.displacements(q)) @ C.T for s in self.sides]
+        return [sigma for _, sigma in self.fields(q)]
 
     def max_principal(self, q: np.ndarray) -> float:
         """MPa: the largest principal stress over its elements of the stress averaged as

@@ -67,13 +67,14 @@ def write_continuum_vtu(path: str | Path, region, q: np.ndarray) -> None:
 
     from ..continuum.elastic import principal_max
 
-    points, tris, disp, off = [], [], [], 0
-    for side in region.sides:
+    points, tris, disp, stress, off = [], [], [], [], 0
+    for side, (u, s) in zip(region.sides, region.fields(q)):
         points.append(side.mesh.points)
         tris.append(side.mesh.triangles + off)
-        disp.append(side.displacements(q))
+        disp.append(u)
+        stress.append(s)
         off += side.mesh.n_nodes
-    sigma = np.concatenate(region.stresses(q))
+    sigma = np.concatenate(stress)
     pts = np.concatenate(points)
     d = np.concatenate(disp)
     mesh = meshio.Mesh(np.column_stack([pts, np.zeros(len(pts))]),
