@@ -240,6 +240,10 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
     if model.adaptive and not hasattr(scene_of(loading), "zone"):
         raise CaseError("[model] adaptive = true: this scene has no zone of particles to "
                         "choose ([loading] kind = \"three_point_bending\" has one)")
+    if model.adaptive and model.grow and solver.scheme != "newton":
+        raise CaseError(f"[model] grow = true: the zone grows under [solver] scheme = "
+                        f"\"newton\" only (here {solver.scheme!r}); set grow = false for an "
+                        "a-priori zone")
     root.finish()
     return Case(name, seed, specimen, aggregates, tess, material, loading, solver, model,
                 data=data)

@@ -26,6 +26,8 @@ from .scenes import scene_for
 from .solvers.driver import follow_path
 from .solvers.linear import OptionsError, SolverError
 from .solvers.problem import PathProblem
+from .zone_growth import Grow
+from .zone_growth import snapshot as _snapshot
 
 CHECKPOINT_EVERY = 200    # steps between checkpoints (and one at every stop)
 CHECKPOINT_SECONDS = 30.0  # ... and at most this long between two
@@ -71,10 +73,11 @@ class _Recorder:
     background). ``book`` is what a checkpoint keeps of them."""
 
     def __init__(self, case: Case, problem: PathProblem, lattice, rd: RunDir, resume,
-                 progress: bool, writes: bool, head: dict):
+                 progress: bool, writes: bool, head: dict, growth=None):
         from .io.lattice_io import polygon_blocks
 
         self.problem, self.lattice, self.writes = problem, lattice, writes
+        self.growth, self.previous = growth, None   # a growing zone, the last step's loop
         self.scene = scene_for(case.require_loading().kind)
         self.book = resume["book"] if resume else {
             "entries": [], "snap": {"peak": (-np.inf, None, None), "last": (None, None)}}
@@ -106,6 +109,8 @@ class _Recorder:
 
         lattice, system = self.lattice, self.problem.system
         region = lattice.continuum
+        if self.growth is not None:     # (before anything is booked: the step is redone)
+            self.growth.check(rec.step, lattice, q, self.previous)
         if region is not None:      # the continuum's largest stress so far (MPa, step)
             s1 = region.max_principal(q)
             if s1 > self.book.setdefault("continuum_max", (-np.inf, 0))[0]:
@@ -140,6 +145,21 @@ class _Recorder:
                                    region, q.copy())
             self.book["entries"].append((rec.displacement / lattice.height,
                                          f"series/{name}_facets.vtu"))
+
+    def rebase(self, problem: PathProblem, lattice, loop: dict | None) -> None:
+        """After the zone grew: the new lattice's problem; the peak's crack openings moved
+        onto its facets (a facet that was continuum had none)."""
+        from .continuum.grow import cell_map, per_point, point_map
+        from .io.lattice_io import polygon_blocks
+
+        force, step, opening = self.book["snap"]["peak"]
+        if opening is not None:     # (per computational point)
+            match, _ = point_map(self.lattice, lattice, cell_map(self.lattice, lattice))
+            self.book["snap"]["peak"] = (force, step, per_point(np.asarray(opening), match))
+        self.book["snap"]["last"] = (None, None)
+        self.problem, self.lattice = problem, lattice
+        self.blocks = polygon_blocks(lattice) if self.writes else None
+        self.previous = None if loop is None else _snapshot(loop)
 
     def drawn(self) -> dict:
         """The book with the end's crack openings for the figures (collective under MPI);
@@ -178,6 +198,9 @@ class _Checkpoints:
         self.last["saved"], self.last["time"] = loop, time.perf_counter()
 
     def on_checkpoint(self, loop: dict) -> None:
+        if self.recorder.growth is not None:      # the state a growth redoes the step from
+            self.recorder.previous = _snapshot(loop)
+            self.recorder.book["zone_growth"] = self.recorder.growth.events
         if self.ranks > 1:
             return       # the loop's state is rank-local: an MPI run is not checkpointed
         self.last["loop"] = loop
@@ -247,30 +270,54 @@ def _summary(head: dict, status: str, error: str | None, res, rows: list, system
 
 
 def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: bool = False,
-                  checkpoint_every: int = CHECKPOINT_EVERY):
-    """LDPM run along the load path with its outputs (the module's docstring). Returns
-    (summary, curve rows)."""
+                  checkpoint_every: int = CHECKPOINT_EVERY, growth=None):
+    """LDPM run along the load path with its outputs (the module's docstring). ``growth``:
+    the zone_growth.ZoneGrowth of a zone that grows (its last zone rebuilt on a resume).
+    Returns (summary, curve rows)."""
     sc = case.solver
     t0 = time.perf_counter()
+    resume = rd.checkpoint
+    if growth is not None and resume is not None:
+        rebuilt = growth.rebuild(resume["book"].get("zone_growth", []))
+        if rebuilt is not None:
+            lattice, meso = rebuilt
     problem = path_problem(case, lattice)
     system = problem.system
     writes = system.assembler.rank == 0          # MPI: only rank 0 writes
-    resume = rd.checkpoint
+    if growth is not None and system.assembler.size > 1:
+        system.destroy()
+        raise CaseError("[model] grow = true: a zone grows on one MPI rank only (the facet "
+                        "state is rank-local); set grow = false")
     head = _head(case, lattice, problem, base, resume)
     # a stop from the moment the summary says running is taken at the next step boundary
     # (with a checkpoint), also while the recorder sets up (seconds on a busy machine)
     signals = _Signals().__enter__()
     try:
-        recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head)
+        recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head,
+                             growth)
     except BaseException:
         signals.__exit__()
         raise
+    if growth is not None and resume is not None:    # a growth at once redoes from there
+        recorder.previous = _snapshot(resume["loop"])
     checkpoints = _Checkpoints(rd, recorder, checkpoint_every, signals, system.assembler.size)
     status, error, res = "finished", None, None
     try:
-        res = follow_path(problem, sc.path, sc.scheme_settings(), on_step=recorder.on_step,
-                          on_checkpoint=checkpoints.on_checkpoint,
-                          resume=resume["loop"] if resume else None)
+        loop = resume["loop"] if resume else None
+        while True:
+            try:
+                res = follow_path(problem, sc.path, sc.scheme_settings(),
+                                  on_step=recorder.on_step,
+                                  on_checkpoint=checkpoints.on_checkpoint, resume=loop)
+                break
+            except Grow as exc:      # the zone widens; the step is redone on it
+                old = problem
+                problem, lattice, meso, loop = growth.grow(
+                    exc, problem, lattice, lambda lat: path_problem(case, lat),
+                    sc.scheme_settings().iteration, t0)
+                old.system.destroy()
+                system = problem.system
+                recorder.rebase(problem, lattice, loop)
     except Interrupted as exc:
         status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
     except (OptionsError, CaseError) as exc:     # the user's input: said, not a result
@@ -287,6 +334,11 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         recorder.bar.close()
         recorder.frames.close()
     rows = recorder.curve.rows if writes else []
+    if growth is not None:        # the run's lattice is the last zone's
+        head.update({"n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
+                     "n_dofs": int(system.assembler.n_free),
+                     "zone": {**head["zone"], **growth.report(),
+                              "final_n_cells": int(meso.n)}})
     summary = _summary(head, status, error, res, rows, system, time.perf_counter() - t0)
     if writes and status == "interrupted":
         # said before the figures (seconds on a busy machine): a study that kills a worker
@@ -298,6 +350,11 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
         return summary, rows
     recorder.curve.close()
     finish_outputs(rd, drawn, meso, lattice, rows, summary, case)
+    if growth is not None and growth.events:      # the zone as it grew
+        from .io.plots import save_zone
+
+        save_zone(rd.path / "zone.png", growth.first, lattice, meso, case.specimen, case.name,
+                  tuple(growth.events))
     if summary["status"] == "finished":
         rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
                             "loop_step": summary["steps"], "book": {}})

@@ -158,10 +158,12 @@ def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
     specimen's particles.csv has lost the enlarged axes its cut is made with): the whole
     specimen's ([model] zone_aggregates = "whole": particles.csv and its figures written as
     a full run's), or the zone's own (zone_particles.csv, in the zone's coordinates).
-    Returns (meso of the zone, lattice, generation summary, zone summary)."""
+    Returns (meso of the zone, lattice, generation summary, zone summary, its growth: a
+    zone_growth.ZoneGrowth where [model] grow, else None)."""
     from .continuum.zone import zone_case, zone_lattice
     from .io.particles import write_particles
     from .io.plots import save_zone
+    from .zone_growth import ZoneGrowth
 
     check_limits(case, allow_large)
     whole = None
@@ -174,7 +176,11 @@ def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
         if whole is None:
             write_particles(out / "zone_particles.csv", meso)
         save_zone(out / "zone.png", zone, lattice, meso, case.specimen, case.name)
-    return meso, lattice, gen, info
+    growth = None
+    if case.model.grow and whole is not None and case.material.law != "elastic":
+        growth = ZoneGrowth(case, whole, zone, lattice.continuum.constants,
+                            info["element_size_mm"])
+    return meso, lattice, gen, info, growth
 
 
 def tessellation_summary(lattice, meso) -> dict:
@@ -223,10 +229,10 @@ def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool
                           "from the finished run's checkpoint", LdpmWarning, stacklevel=2)
         return rd.checkpoint["summary"], None, None, rd.checkpoint["rows"]
     # MPI: rank 0 writes; the others generate the same specimen (one seed, one stream)
-    zone = None
+    zone = growth = None
     if case.model.adaptive:
-        meso, lattice, gen, zone = zoned_specimen(case, rd.path if rank == 0 else None,
-                                                  progress and rank == 0, allow_large)
+        meso, lattice, gen, zone, growth = zoned_specimen(
+            case, rd.path if rank == 0 else None, progress and rank == 0, allow_large)
     else:
         meso, gen = mesostructure(case, rd.path if rank == 0 else None,
                                   progress and rank == 0, allow_large)
@@ -244,7 +250,8 @@ def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool
         if rank == 0:
             rd.write_summary(summary)
         return summary, meso, lattice, []
-    summary, rows = run_nonlinear(case, meso, lattice, rd, base, progress, checkpoint_every)
+    summary, rows = run_nonlinear(case, meso, lattice, rd, base, progress, checkpoint_every,
+                                  growth)
     return summary, meso, lattice, rows
 
 

@@ -4,6 +4,9 @@ PathSettings and the scheme's own Settings."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import time
 from pathlib import Path
 
 import numpy as np
@@ -67,3 +70,17 @@ def chain_problem(chain, params, petsc_options=None):
     gauge = np.zeros(model.n_dofs)
     gauge[3 * (chain.weak + 1) + 1], gauge[3 * chain.weak + 1] = 1.0, -1.0
     return make_problem(model, chain.lattice(), gauge, None, petsc_options)
+
+
+def kill_when(cmd, curve: Path, rows: int, sig) -> int:
+    """Start ``cmd``; send ``sig`` once curve.csv has ``rows`` data rows; its exit code."""
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while p.poll() is None and time.monotonic() - t0 < 120:
+        if curve.exists() and curve.read_text().count("\n") >= rows + 3:   # doc, header, 0
+            p.send_signal(sig)
+            break
+        time.sleep(0.002)
+    p.wait(60)
+    return p.returncode

@@ -346,8 +346,8 @@ def test_implex_on_a_coupled_beam_closes_its_energy():
             "loading": {"kind": "three_point_bending", "span": 202.4, "bearing_width": 9.3},
             "notch": {"depth": 27.9}, "solver": {"scheme": "implex", "control": "cmod"}}
     full = api.run(Case.from_dict(spec)).summary
-    coupled = api.run(Case.from_dict({**spec, "model": {"adaptive": True,
-                                                         "zone_aggregates": "whole"}})).summary
+    coupled = api.run(Case.from_dict({**spec, "model": {
+        "adaptive": True, "zone_aggregates": "whole", "grow": False}})).summary
     assert coupled["peak_load"] == pytest.approx(full["peak_load"], rel=0.01)
     assert abs(coupled["energy_residual"]) < 0.005
 

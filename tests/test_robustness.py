@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from support import SMALL_TOML
+from support import SMALL_TOML, kill_when
 
 from ldpm_implicit.cli import main
 
@@ -52,27 +52,13 @@ def _one_line_error(capsys) -> str:
     return err
 
 
-def _kill_when(cmd, curve: Path, rows: int, sig) -> int:
-    """Start ``cmd``; send ``sig`` once curve.csv has ``rows`` data rows; its exit code."""
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    t0 = time.monotonic()
-    while p.poll() is None and time.monotonic() - t0 < 120:
-        if curve.exists() and curve.read_text().count("\n") >= rows + 3:   # doc, header, 0
-            p.send_signal(sig)
-            break
-        time.sleep(0.002)
-    p.wait(60)
-    return p.returncode
-
-
 @pytest.mark.parametrize("text,rows", [(SMALL.format(width=30.0), 12), (IMPLEX, 120)],
                          ids=["newton", "implex"])
 def test_kill9_then_resume_gives_the_uninterrupted_curve(tmp_path, text, rows):
     case = _case(tmp_path, text)
     assert main(["run", str(case), "-o", str(tmp_path / "a"), "-q"]) == 0
     b = tmp_path / "b"
-    code = _kill_when(LDPM + ["run", str(case), "-o", str(b), "-q", "--checkpoint-every", "7"],
+    code = kill_when(LDPM + ["run", str(case), "-o", str(b), "-q", "--checkpoint-every", "7"],
                       b / "curve.csv", rows, signal.SIGKILL)
     assert code == -signal.SIGKILL
     # what kill -9 left is readable: the summary says running, the curve has its rows
@@ -90,7 +76,7 @@ def test_kill9_then_resume_gives_the_uninterrupted_curve(tmp_path, text, rows):
 def test_a_signal_stops_at_a_step_with_outputs_and_exit_4(tmp_path, sig):
     case = _case(tmp_path, IMPLEX)
     out = tmp_path / "o"
-    code = _kill_when(LDPM + ["run", str(case), "-o", str(out), "-q"], out / "curve.csv", 15,
+    code = kill_when(LDPM + ["run", str(case), "-o", str(out), "-q"], out / "curve.csv", 15,
                       sig)
     assert code == 4
     s = _strict_json(out / "summary.json")
@@ -351,7 +337,7 @@ def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int
                      '[overrides.solver]\nscheme = "implex"\ncontrol = "indirect"\n'
                      .replace("'", '"'))
     out = tmp_path / "o"
-    code = _kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
+    code = kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
                       out / "a" / "seed_1" / "curve.csv", rows, signal.SIGTERM)
     return study, out, code
 

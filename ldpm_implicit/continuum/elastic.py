@@ -170,19 +170,34 @@ def condense(mesh: RegionMesh, constants: ElasticConstants, tie_list: list[Tie],
     return Kc, CondensedSide(mesh, used, W, own, X)
 
 
-def element_strains(mesh: RegionMesh, u: np.ndarray) -> np.ndarray:
-    """(t, 3) (eps_xx, eps_yy, gamma_xy) of each P1 triangle for nodal displacements u
-    (n_nodes, 2)."""
+def _shape_derivatives(mesh: RegionMesh) -> tuple[np.ndarray, np.ndarray]:
+    """(t, 3) d(N_k)/dx and d(N_k)/dy of each P1 triangle's three shape functions."""
     p = mesh.points[mesh.triangles]                    # (t, 3, 2)
-    d = u[mesh.triangles]
     x, y = p[:, :, 0], p[:, :, 1]
     area2 = signed_area2(mesh.points, mesh.triangles)
     b = np.stack([y[:, 1] - y[:, 2], y[:, 2] - y[:, 0], y[:, 0] - y[:, 1]], axis=1) / area2[:, None]
     c = np.stack([x[:, 2] - x[:, 1], x[:, 0] - x[:, 2], x[:, 1] - x[:, 0]], axis=1) / area2[:, None]
+    return b, c
+
+
+def element_strains(mesh: RegionMesh, u: np.ndarray) -> np.ndarray:
+    """(t, 3) (eps_xx, eps_yy, gamma_xy) of each P1 triangle for nodal displacements u
+    (n_nodes, 2)."""
+    b, c = _shape_derivatives(mesh)
+    d = u[mesh.triangles]
     exx = np.sum(b * d[:, :, 0], axis=1)
     eyy = np.sum(c * d[:, :, 1], axis=1)
     gxy = np.sum(c * d[:, :, 0] + b * d[:, :, 1], axis=1)
     return np.column_stack([exx, eyy, gxy])
+
+
+def element_gradients(mesh: RegionMesh, u: np.ndarray) -> np.ndarray:
+    """(t, 2, 2) [[du/dx, du/dy], [dv/dx, dv/dy]] of each P1 triangle for nodal
+    displacements u (n_nodes, 2)."""
+    b, c = _shape_derivatives(mesh)
+    d = u[mesh.triangles]
+    return np.stack([np.stack([np.sum(b * d[:, :, k], axis=1), np.sum(c * d[:, :, k], axis=1)],
+                              axis=1) for k in (0, 1)], axis=1)
 
 
 def principal_max(sigma: np.ndarray) -> np.ndarray:

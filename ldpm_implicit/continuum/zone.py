@@ -84,15 +84,31 @@ def zone_lattice(case, meso_whole: Mesostructure | None = None):
     """The case's zone of particles with its continuum: (lattice, meso of the zone, zone,
     summary). ``meso_whole``: the whole specimen's aggregates to cut the zone's from
     ([model] zone_aggregates = "whole"); None: generated in the zone."""
-    from ..geometry import generate_mesostructure
     from ..scenes import scene_for
-    from ..tessellation import tessellate
 
     t0 = time.perf_counter()
     load = case.require_loading()
     scene = scene_for(load.kind)
     zone = on_grid(scene.zone(load, case.specimen, case.aggregates.d_max,
-                              case.model.threshold), case.spacing())
+                              case.model.first_threshold), case.spacing())
+    presolve_s = time.perf_counter() - t0
+    lattice, meso, summary = strip_lattice(case, zone, meso_whole)
+    summary["wall_time_s"] = {"presolve_s": presolve_s, **summary["wall_time_s"]}
+    return lattice, meso, zone, summary
+
+
+def strip_lattice(case, zone: Zone, meso_whole: Mesostructure | None = None,
+                  constants: ElasticConstants | None = None, size: float | None = None):
+    """The lattice of ``zone``'s strip in its continuum: (lattice, meso of the zone,
+    summary). ``constants``: the continuum's (None: measured on this zone's lattice);
+    ``size``: its elements' (mm; None: the strip's mean cell size). A zone that grows keeps
+    its first constants and size (continuum/grow.py)."""
+    from ..geometry import generate_mesostructure
+    from ..scenes import scene_for
+    from ..tessellation import tessellate
+
+    load = case.require_loading()
+    scene = scene_for(load.kind)
     sub = zone_case(case, zone)
     t1 = time.perf_counter()
     if meso_whole is not None:
@@ -102,26 +118,31 @@ def zone_lattice(case, meso_whole: Mesostructure | None = None):
     t2 = time.perf_counter()
     raw = tessellate(sub, meso)
     t3 = time.perf_counter()
-    constants = lattice_constants(raw, case.material, case.model.plane)
+    if constants is None:
+        constants = lattice_constants(raw, case.material, case.model.plane)
     lattice = raw
     edit = getattr(scene, "boundary", None)
     if edit is not None:
         lattice = edit(raw, load)
+    if size is None:
+        size = float(np.sqrt(lattice.cell_area.mean()))
     lattice = surround(lattice, case.specimen.width, zone.x0, constants, zone.bottom,
-                       top=zone.top, radius=case.aggregates.d_max)
+                       size=size, top=zone.top, radius=case.aggregates.d_max)
     region = lattice.continuum
     t4 = time.perf_counter()
     summary = {"x0_mm": zone.x0, "x1_mm": zone.x1, "width_mm": zone.width,
                "share_of_specimen": zone.width / case.specimen.width,
                "threshold": case.model.threshold,
+               "first_threshold": case.model.first_threshold,
                "aggregates": "whole" if meso_whole is not None else "own",
                "n_particles": int(meso.n),
                "n_cells": int(lattice.n_cells - len(region.bodies)),
                "bearing_bodies": int(len(region.bodies)),
                "continuum": case.model.continuum, "E_MPa": constants.E, "nu": constants.nu,
+               "element_size_mm": size,
                "continuum_nodes": region.n_nodes, "continuum_elements": region.n_elements,
                "coupling_nnz": int(region.K.nnz),
-               "wall_time_s": {"presolve_s": t1 - t0, "aggregates_s": t2 - t1,
+               "wall_time_s": {"aggregates_s": t2 - t1,
                                **{k: float(v) for k, v in times.items()},
                                "tessellation_s": t3 - t2, "continuum_s": t4 - t3}}
-    return lattice, meso, zone, summary
+    return lattice, meso, summary

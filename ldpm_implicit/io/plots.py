@@ -147,11 +147,12 @@ def save_cracks(path: str | Path, panels, vmax: float | None = None) -> None:
 
 
 def save_zone(path: str | Path, zone, lattice, meso: Mesostructure, specimen,
-              title: str = "") -> None:
+              title: str = "", growth: tuple = ()) -> None:
     """Where the specimen is particles (``[model] adaptive``): the pre-solve's stress measure
     over its maximum with the zone it marked and the strip of particles, and the coupled
     model (the continuum's triangles, the zone's aggregates), in the specimen's
-    coordinates."""
+    coordinates; ``growth``: the zone's growths in the run (zone_growth.ZoneGrowth.events),
+    each strip drawn with the step it was taken at (the lattice is the last one's)."""
     from matplotlib.collections import PolyCollection
     from matplotlib.patches import Rectangle
 
@@ -176,14 +177,22 @@ def save_zone(path: str | Path, zone, lattice, meso: Mesostructure, specimen,
                  f"{zone.x1:.1f} mm", fontsize=9)
     ax = axes[1]
     region = lattice.continuum
-    for side in region.sides:
+    for k, g in enumerate(growth):
+        ax.add_patch(Rectangle((g["x0_mm"], 0), g["x1_mm"] - g["x0_mm"], specimen.height,
+                               fill=False, ec="C1", lw=0.8, ls="--"))
+        ax.text(g["x1_mm"], specimen.height * (0.95 - 0.07 * (k % 10)),
+                f" step {g['step']}", fontsize=6, color="C1", va="top")
+    offset = region.offset if region is not None else 0.0
+    for side in (region.sides if region is not None else ()):
         pts = side.mesh.points + [region.offset, 0.0]
         ax.triplot(pts[:, 0], pts[:, 1], side.mesh.triangles, color="0.6", lw=0.3)
-    grains = boundary(meso.x + region.offset, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
+    grains = boundary(meso.x + offset, meso.y, meso.a, meso.b, meso.m, meso.angle, 48)
     ax.add_collection(PolyCollection(grains, facecolors="0.35", edgecolors="0.1",
                                      linewidths=0.3))
-    ax.set_title(f"{lattice.n_cells} cells, {region.n_nodes} continuum nodes, "
-                 f"{region.n_elements} triangles", fontsize=9)
+    grew = (f"; the zone grew {len(growth)} time{'s' if len(growth) > 1 else ''} (dashed)"
+            if growth else "")
+    ax.set_title(f"{lattice.n_cells} cells, {region.n_nodes if region else 0} continuum "
+                 f"nodes, {region.n_elements if region else 0} triangles{grew}", fontsize=9)
     fig.tight_layout()
     write_with(path, lambda t: fig.savefig(t, dpi=150, format="png"))
     plt.close(fig)

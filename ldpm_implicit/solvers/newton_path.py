@@ -61,7 +61,7 @@ NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "reco
                "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
                "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
                "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
-               "out_of_balance_step", "gauge", "state", "held")
+               "out_of_balance_step", "gauge", "state", "held", "control_after")
 
 
 @dataclass
@@ -144,6 +144,7 @@ class NewtonScheme(PeakMixin):
         self.growth = None      # the last step's growth of the maxima, its length and control
         self.loose_run = 0      # converged steps in a row accepted on the loose tolerance
         self.out_of_balance_step = False          # relaxing: one step accepted unconverged
+        self.control_after = None   # a control taken for one step (zone_growth): the next's
 
     @property
     def held(self):
@@ -366,6 +367,8 @@ class NewtonScheme(PeakMixin):
             self.loose_run = 0
             # loose steps do not grow the step: resume no shorter than the first step
             tau[ctrl] = max(tau[ctrl], first[ctrl])
+        if self.control_after is not None and ctrl != "relaxation":
+            self.control, self.control_after = self.control_after, None
         if ctrl == "relaxation":
             pass
         elif self.step == 1:
