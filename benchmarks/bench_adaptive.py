@@ -2,14 +2,18 @@
 (cases/size_effect.py's ``beam``: span 2.176 D, length 2.4 D, a0 = 0.3 D, bearings 0.1 D,
 4-10 mm aggregates) with the validation's calibrated facets (docs/validation.md: sigma_t
 4.34 MPa, l_t 263.9 mm), each run end to end (generation, tessellation, the load path) in its
-own process (its memory is its own), in three models:
+own process (its memory is its own), in five models:
 
 - ``full``: particles everywhere (``[model] adaptive = false``);
-- ``adaptive``: particles in the zone of ``[model] threshold`` only, generated there, an
-  elastic continuum elsewhere (the time a user pays);
+- ``adaptive``: particles in the a-priori zone of ``[model] threshold`` only (``grow =
+  false``), generated there, an elastic continuum elsewhere;
 - ``paired``: the same zone with the whole specimen's aggregates in it
   (``zone_aggregates = "whole"``: the full run's own aggregates there, so that its error is
-  the continuum's and not another mesostructure's).
+  the continuum's and not another mesostructure's);
+- ``grown``: the paired zone, grown during the run where the continuum's stress measure
+  reaches threshold x sigma_t (``grow = true``, the default: what a user runs);
+- ``grown_min``: the same from the smallest zone (``initial_threshold = 1``: the notch's
+  strip), all the rest of it grown.
 
 Prints one JSON line a run (peak load, work of fracture, steps, wall time, DOFs, cells,
 peak memory), then the tables of docs/adaptive.md: each model's mean over the seeds against
@@ -52,7 +56,10 @@ def beam_case(depth: float, seed: int, model: str, threshold: float):
     spec["solver"] = {"max_wall_time": CAP_S}
     if model != "full":
         spec["model"] = {"adaptive": True, "threshold": threshold,
-                         "zone_aggregates": "whole" if model == "paired" else "own"}
+                         "zone_aggregates": "own" if model == "adaptive" else "whole",
+                         "grow": model.startswith("grown")}
+        if model == "grown_min":
+            spec["model"]["initial_threshold"] = 1.0
     return Case.from_dict(spec, name=spec["name"])
 
 
@@ -82,9 +89,13 @@ def one(out: Path, depth: float, seed: int, model: str, threshold: float) -> dic
             "status": summary["status"], "wall_s": wall, "peak_load": summary.get("peak_load"),
             "work_of_fracture": summary.get("work_of_fracture"),
             "traced": summary.get("work_of_fracture_traced"), "steps": summary.get("steps"),
-            "n_dofs": summary.get("n_dofs"), "cells": summary["tessellation"]["n_cells"],
+            "n_dofs": summary.get("n_dofs"),
+            "cells": summary.get("n_particles", summary["tessellation"]["n_cells"]),
             "continuum_elements": zone.get("continuum_elements", 0),
-            "zone_share": zone.get("share_of_specimen", 1.0),
+            "zone_share": zone.get("final_share_of_specimen",
+                                   zone.get("share_of_specimen", 1.0)),
+            "first_zone_share": zone.get("share_of_specimen", 1.0),
+            "grew": zone.get("grew", 0), "final_cells": zone.get("final_n_cells"),
             "continuum_max_over_sigma_t": zone.get("continuum_max_over_sigma_t"),
             "max_out_of_balance": summary.get("max_out_of_balance"),
             "energy_residual": summary.get("energy_residual"),
@@ -172,7 +183,7 @@ def tables(rows: list[dict]) -> str:
     lines = ["| D (mm) | model | threshold | seeds (compared / finished / run) | peak: mean error "
              "(range) | work to the common CMOD: mean error (range) | common CMOD (mm) | "
              "wall time / full's | cells / full's | DOFs | memory (GB) | continuum s1 / "
-             "sigma_t (max) |", "|" + "---|" * 12]
+             "sigma_t (max) | growths (mean; zone's share first → last) |", "|" + "---|" * 13]
     for depth in sorted({r["depth"] for r in rows}):
         full, groups = compare(rows, depth)
         if not full:
@@ -185,13 +196,13 @@ def tables(rows: list[dict]) -> str:
                      f"{np.mean([r['wall_s'] for r in fr]):.1f} s | "
                      f"{np.mean([r['cells'] for r in fr]):.0f} cells | "
                      f"{np.mean([r['n_dofs'] for r in fr]):.0f} | "
-                     f"{max(r['max_rss_GB'] for r in fr):.2f} | – |")
+                     f"{max(r['max_rss_GB'] for r in fr):.2f} | – | – |")
         for g in groups:
             ok, pe, we = g["ok"], g["peak"], g["work"]
             head = (f"| {depth:g} | {g['model']} | {g['threshold']:g} | {len(ok)} / "
                     f"{g['finished']} / {g['runs']} |")
             if not ok:
-                lines.append(head + " |" * 8)
+                lines.append(head + " |" * 9)
                 continue
             cells = np.mean([r["cells"] / full[r["seed"]]["cells"] for r in ok])
             s1 = max(r["continuum_max_over_sigma_t"] or 0 for r in ok)
@@ -200,8 +211,16 @@ def tables(rows: list[dict]) -> str:
                 f"{np.mean(we):+.1%} ({min(we):+.1%} … {max(we):+.1%}) | "
                 f"{min(g['cmod']):.3f}–{max(g['cmod']):.3f} | {g['wall']:.3f} | "
                 f"{cells:.2f} | {np.mean([r['n_dofs'] for r in ok]):.0f} | "
-                f"{max(r['max_rss_GB'] for r in ok):.2f} | {s1:.2f} |")
+                f"{max(r['max_rss_GB'] for r in ok):.2f} | {s1:.2f} | {_growths(ok)} |")
     return "\n".join(lines)
+
+
+def _growths(ok: list[dict]) -> str:
+    if not ok[0]["model"].startswith("grown"):
+        return "– (a priori)"
+    first = np.mean([r.get("first_zone_share", r["zone_share"]) for r in ok])
+    last = np.mean([r["zone_share"] for r in ok])
+    return f"{np.mean([r.get('grew', 0) for r in ok]):.1f}; {first:.2f} → {last:.2f}"
 
 
 def figures(rows: list[dict], docs: Path) -> None:
@@ -213,7 +232,7 @@ def figures(rows: list[dict], docs: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(1, 2, figsize=(9, 3.8))
-    marks = {"adaptive": "o", "paired": "s"}
+    marks = {"adaptive": "o", "paired": "s", "grown": "^", "grown_min": "v"}
     colours = {93.0: "C0", 215.0: "C1", 500.0: "C2"}
     for depth in sorted({r["depth"] for r in rows}):
         _, groups = compare(rows, depth)
