@@ -200,7 +200,7 @@ class _Checkpoints:
     def on_checkpoint(self, loop: dict) -> None:
         if self.recorder.growth is not None:      # the state a growth redoes the step from
             self.recorder.previous = _snapshot(loop)
-            self.recorder.book["zone_growth"] = self.recorder.growth.events
+            self.recorder.book["zone_growth"] = [dict(e) for e in self.recorder.growth.events]
         if self.ranks > 1:
             return       # the loop's state is rank-local: an MPI run is not checkpointed
         self.last["loop"] = loop
@@ -318,6 +318,12 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
                 old.system.destroy()
                 system = problem.system
                 recorder.rebase(problem, lattice, loop)
+                # a stop before the redone step's end checkpoints the state it starts from,
+                # on the lattice its growths say (the old loop's lists have moved on since)
+                checkpoints.last.pop("loop", None)
+                if loop is not None:
+                    checkpoints.last["loop"] = loop
+                recorder.book["zone_growth"] = [dict(e) for e in growth.events]
     except Interrupted as exc:
         status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
     except (OptionsError, CaseError) as exc:     # the user's input: said, not a result

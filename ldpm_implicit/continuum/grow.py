@@ -155,7 +155,8 @@ def transfer_q(old, new, cells: np.ndarray, q: np.ndarray) -> np.ndarray:
 def point_map(old, new, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(P_new,) the old point of each new point (-1: new) and whether it is the same point
     (same two cells, parity, place and length). Points are matched by their facet's two
-    cells (platens by their ids) and their place in it (2f or 2f + 1)."""
+    cells (platens by their ids) and their place in it (2f or 2f + 1); an old point of no
+    length is not matched."""
     def keys(lattice, ids):
         fc = lattice.point_cells
         i = ids[fc[:, 0]]
@@ -170,6 +171,11 @@ def point_map(old, new, cells: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     order = np.argsort(k_old)
     pos = np.clip(np.searchsorted(k_old[order], k_new), 0, len(order) - 1)
     match = np.where((k_new >= 0) & (k_old[order][pos] == k_new), order[pos], -1)
+    # a point the old edge's trim cut to nothing carried no force, and its history means
+    # nothing (measured: a D = 500 mm beam's such point had "cracked" to 2 x the strength's
+    # strain, and its copy kept Newton cycling after the growth): new
+    match[match >= 0] = np.where(old.point_length[match[match >= 0]] > 0,
+                                 match[match >= 0], -1)
     ok = match >= 0
     same = np.zeros(len(match), bool)
     m = match[ok]
