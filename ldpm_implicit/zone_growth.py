@@ -100,9 +100,12 @@ class ZoneGrowth:
 
     def grow(self, exc: Grow, problem, lattice, make_problem, iteration, t_start: float):
         """The wider zone's (problem, lattice, meso) and the loop moved onto it (None:
-        from the start); ``make_problem(lattice)``: the case's PathProblem on it."""
+        from the start); ``make_problem(lattice)``: the case's PathProblem on it. Its event
+        says what the transfer changed, what it cost (``cost_s``: the strip's lattice, its
+        system, the transfer and the rebalance) and when (``at_s``: since ``t_start``)."""
         import time
 
+        t0 = time.perf_counter()
         zone = self.rules().grown(exc.half)
         new_lattice, meso, info = self.specimen(zone)
         new_problem = make_problem(new_lattice)
@@ -117,7 +120,7 @@ class ZoneGrowth:
             "share_of_specimen": zone.width / self.case.specimen.width,
             "n_cells": info["n_cells"], "bearing_bodies": info["bearing_bodies"],
             "continuum_elements": info["continuum_elements"], **moved,
-            "wall_time_s": time.perf_counter() - t_start})
+            "cost_s": time.perf_counter() - t0, "at_s": time.perf_counter() - t_start})
         return new_problem, new_lattice, meso, loop
 
     def report(self) -> dict:
@@ -184,14 +187,20 @@ def transfer_loop(loop: dict, problem, lattice, new_problem, new_lattice, iterat
                growth=growth,
                gauge=None if new_problem.gauge is None else sign * new_problem.gauge)
     if out["control"].startswith("dissipation") and out["gauge"] is not None:
-        # the secant dissipation of the redone step would count the new body's elastic
-        # unloading as dissipation (its stiffness is not the old secant's); the step is
-        # redone under the gauge (the CMOD: a crack's opening), the last step's increment
+        # the secant dissipation takes the new body's elastic unloading for dissipation
+        # (its unloading is stiffer than the old secant: a D = 93 mm beam's redone step and
+        # a D = 500 mm beam's next one went onto the unloading branch): the step is redone
+        # under the gauge (the CMOD, the last step's increment), then the exact dissipation
+        # (the facets' own, which unloading does not give) leads on to the peak; past it
+        # the run's own control comes back (the exact one crept there: a D = 500 mm beam
+        # took steps of 3e-7 mm at 48 % of its peak, 120 iterations each)
         records = loop["records"]
         opened = abs(records[-1].gauge - records[-2].gauge) if len(records) > 1 else 0.0
         if opened > 0:
             out["tau"] = {**out["tau"], "indirect": opened}
-            out["control_after"], out["control"] = out["control"], "indirect"
+            own = out["peak_control"] or out["control"]
+            out["peak_control"] = own if own != "dissipation" else None
+            out["control_after"], out["control"] = "dissipation", "indirect"
     kept = cells >= 0
     moved = {"cells_kept": int(kept.sum()), "cells_new": int((~kept).sum()),
              "points_kept": int(same.sum()), "points_moved": int((match >= 0).sum()

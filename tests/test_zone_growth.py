@@ -70,13 +70,17 @@ def test_a_rigid_motion_moves_onto_the_grown_zone_exactly(two_zones):
 def test_the_facets_inside_the_old_zone_keep_their_points(two_zones):
     """Every old point whose two cells are kept and whose facet was not trimmed at the old
     continuum's edge is the same point in the new lattice (measured: all of them; the
-    trimmed ones matched but moved); a point of a new cell is new."""
+    trimmed ones matched but moved, those trimmed to no length new); a point of a new cell
+    is new."""
     old, new = two_zones
     cells = cell_map(old, new)
     match, same = point_map(old, new, cells)
     fc = new.point_cells
     both_old = (cells[fc[:, 0]] >= 0) & ((fc[:, 1] < 0) | (cells[np.maximum(fc[:, 1], 0)] >= 0))
     assert np.all(match[~both_old] == -1)
+    # an old point the trim cut to no length carried no force: its history is not taken
+    assert np.all(old.point_length[match[match >= 0]] > 0)
+    assert np.any(old.point_length == 0)
     cells_pts = ~np.isin(old.point_cells[:, 0], old.continuum.bodies)
     n_old = int(cells_pts.sum())
     assert same.sum() >= 0.8 * n_old

@@ -61,7 +61,8 @@ NEWTON_LOOP = ("q", "lam", "f_old", "predictor_D", "damage_old", "energy", "reco
                "iterations", "factorizations", "cuts", "accuracy_cuts", "step",
                "tau_accuracy", "last_explicit_error", "max_secant", "loose_steps",
                "unloading_steps", "viscosity", "relaxed_steps", "growth", "loose_run",
-               "out_of_balance_step", "gauge", "state", "held", "control_after")
+               "out_of_balance_step", "gauge", "state", "held", "control_after",
+               "peak_control")
 
 
 @dataclass
@@ -145,6 +146,7 @@ class NewtonScheme(PeakMixin):
         self.loose_run = 0      # converged steps in a row accepted on the loose tolerance
         self.out_of_balance_step = False          # relaxing: one step accepted unconverged
         self.control_after = None   # a control taken for one step (zone_growth): the next's
+        self.peak_control = None    # ... and the one that comes back once past the peak
 
     @property
     def held(self):
@@ -369,6 +371,8 @@ class NewtonScheme(PeakMixin):
             tau[ctrl] = max(tau[ctrl], first[ctrl])
         if self.control_after is not None and ctrl != "relaxation":
             self.control, self.control_after = self.control_after, None
+        if self.peak_control is not None and self.track.passed and self.control_after is None:
+            self.control, self.peak_control = self.peak_control, None
         if ctrl == "relaxation":
             pass
         elif self.step == 1:
