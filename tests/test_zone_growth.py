@@ -4,6 +4,7 @@ the full lattice, a resumed growing run the uninterrupted one, and the inputs it
 
 import json
 import signal
+import subprocess
 import sys
 from dataclasses import replace
 
@@ -12,7 +13,6 @@ import pytest
 from support import kill_when
 
 from ldpm_implicit import api
-from ldpm_implicit.cli import main
 from ldpm_implicit.config import Case
 from ldpm_implicit.continuum.grow import cell_map, point_map, specimen_xy, transfer_q
 from ldpm_implicit.continuum.zone import on_grid, strip_lattice, zone_lattice
@@ -139,7 +139,9 @@ def uninterrupted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("growing")
     case = folder / "case.toml"
     case.write_text(GROWING_TOML)
-    assert main(["run", str(case), "-o", str(folder / "a"), "-q"]) == 0
+    # each run in a process of its own, as the killed one: a pytest worker that ran other
+    # tests first gave a noise-level entry (a dissipation of 1e-11 N mm) another last digit
+    subprocess.run(LDPM + ["run", str(case), "-o", str(folder / "a"), "-q"], check=True)
     return case, folder / "a"
 
 
@@ -153,7 +155,7 @@ def test_a_growing_run_killed_and_resumed_is_the_uninterrupted_one(tmp_path, uni
     code = kill_when(LDPM + ["run", str(case), "-o", str(b), "-q", "--checkpoint-every", "7"],
                      b / "curve.csv", rows, signal.SIGKILL)
     assert code == -signal.SIGKILL
-    assert main(["run", str(case), "-o", str(b), "-q", "--resume"]) == 0
+    subprocess.run(LDPM + ["run", str(case), "-o", str(b), "-q", "--resume"], check=True)
     assert (b / "curve.csv").read_bytes() == (a / "curve.csv").read_bytes()
     sa, sb = (json.loads((d / "summary.json").read_text()) for d in (a, b))
     assert sb["resumed_from_step"] > 0 and sa["zone"]["grew"] == sb["zone"]["grew"] >= 1
