@@ -25,7 +25,7 @@ continuum are not the same elastic body), and the load's change in the rebalance
 from __future__ import annotations
 
 import copy
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -36,6 +36,7 @@ from .elastic import element_gradients, principal_max
 from .zone import Zone, on_grid
 
 MATCH_MM = 1e-6       # cells (points) closer than this in the specimen's frame are the same
+STATE_FIELDS = tuple(f.name for f in fields(FacetState))
 MAX_GROWTHS = 50      # a safety stop: a zone that grew this often is the whole specimen
 
 
@@ -202,12 +203,10 @@ def transfer_state(model, strains, state: FacetState, match: np.ndarray,
     if redo.size:
         eps = tuple(e[redo] for e in strains)
         res = evaluate(model, eps, hist.take(redo), redo, tangent="none")
-        for name in ("eps_N", "eps_T", "sigma_N", "sigma_T", "eps_N_max", "eps_T_max",
-                     "yielded", "eps_T_slip"):
+        for name in STATE_FIELDS:
             getattr(out, name)[redo] = getattr(res.state, name)
     kept = np.flatnonzero(same)
-    for name in ("eps_N", "eps_T", "sigma_N", "sigma_T", "eps_N_max", "eps_T_max",
-                 "yielded", "eps_T_slip"):
+    for name in STATE_FIELDS:
         getattr(out, name)[kept] = getattr(state, name)[match[kept]]
     return out
 
