@@ -5,7 +5,10 @@ Like study_engine.run_jobs, the engine knows nothing of specimens: ``fn(job)`` r
 worker and its return comes back here, where ``report(job, result)`` takes it as each job
 ends (results are gathered one at a time and released, so the client holds one at once).
 A worker that dies mid-job: the scheduler runs the job again on another worker, up to its
-``distributed.scheduler.allowed-failures`` (default 3), then the job is reported as a
+``distributed.scheduler.allowed-failures`` (default 3). The scheduler counts a death against
+every job the worker held, queued ones too, so a job that kills each worker it is given can
+take a job waiting behind it down with it: a job the scheduler gave up on is therefore run
+once more alone, after the others, and only if it kills its worker then is it reported as a
 WorkerDied. A stop (Ctrl-C) cancels what is queued and reports the running jobs as
 ``stopped(job)``: a task running on a worker cannot be interrupted (it runs in a worker's
 thread, which no signal reaches), so its progress is lost, unlike the local engine's.
@@ -119,26 +122,45 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
     """``fn(job)`` for every job on ``client``'s cluster, in order of submission;
     ``report(job, result)`` as each ends (``result``: fn's return, or a WorkerDied when the
     cluster could not run it), after ``on_retry(job, reason)`` if a worker died while it
-    held the job (running it, or with it next in line). On KeyboardInterrupt the jobs not
+    held the job (running it, or with it next in line). A job the scheduler gave up on
+    runs again alone once the others have ended. On KeyboardInterrupt the jobs not
     reported are cancelled, those started reported as ``stopped(job)``, and the
     KeyboardInterrupt goes on."""
     from distributed import as_completed
+    from distributed.scheduler import KilledWorker
 
     pending = {client.submit(fn, job, pure=False): job for job in jobs}
+    suspects = []               # given up on by the scheduler: run again alone, in order
+
+    def take(fut, job, solo: bool) -> None:
+        try:
+            result = fut.result()
+        except KilledWorker as exc:
+            if not solo:
+                fut.release()
+                suspects.append(job)
+                return
+            result = _lost(exc)
+        except Exception as exc:      # fn isolates a job's own failures: this is the cluster's
+            result = _lost(exc)
+        else:
+            deaths = _deaths(client, fut.key)
+            if (deaths or solo) and on_retry is not None:
+                on_retry(job, f"a worker it was given to died ({deaths} "
+                              f"time{'s' * (deaths > 1)}); the scheduler gave it to another"
+                         if not solo else "the scheduler gave up on it after workers it "
+                         "was queued on died; it ran again alone")
+        fut.release()
+        report(job, result)
+
     try:
         for fut in as_completed(list(pending), loop=client.loop):
-            job = pending.pop(fut)
-            try:
-                result = fut.result()
-            except Exception as exc:      # fn isolates a job's own failures: this is the cluster's
-                result = _lost(exc)
-            else:
-                deaths = _deaths(client, fut.key)
-                if deaths and on_retry is not None:
-                    on_retry(job, f"a worker it was given to died ({deaths} "
-                                  f"time{'s' * (deaths > 1)}); the scheduler gave it to another")
-            fut.release()
-            report(job, result)
+            take(fut, pending.pop(fut), solo=False)
+        while suspects:
+            fut = client.submit(fn, suspects[0], pure=False)
+            pending[fut] = suspects.pop(0)
+            fut.exception()                # waits; a stop here is a KeyboardInterrupt too
+            take(fut, pending.pop(fut), solo=True)
     except KeyboardInterrupt:
         try:
             started = {k for keys in client.run(_executing).values() for k in keys}
@@ -149,4 +171,6 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
             for fut, job in pending.items():
                 if fut.key in started:
                     report(job, stopped(job))
+            for job in suspects:          # ran (their workers died), not yet again alone
+                report(job, stopped(job))
         raise

@@ -20,6 +20,20 @@ def square_or_die(job):
     return x * x
 
 
-def sleep(seconds: float) -> float:
+def sleep_marked(job) -> float:
+    """``(seconds, marker)``: touches ``marker`` (it has started), then sleeps."""
+    seconds, marker = job
+    Path(marker).touch()
     time.sleep(seconds)
     return seconds
+
+
+def wait_for(paths, timeout_s: float = 120.0) -> bool:
+    """True once every path exists (polled), False after ``timeout_s``: a test's wait on
+    what its jobs did, not on how fast the machine is."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        if all(os.path.exists(p) for p in paths):
+            return True
+        time.sleep(0.02)
+    return False

@@ -134,7 +134,12 @@ def test_a_stopped_study_on_the_cluster_exits_4_and_the_next_one_finishes(local_
     cmd = LDPM + ["study", str(spec), "-o", str(tmp_path / "o"), "--scheduler",
                   cluster.scheduler_address]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(4.0)                 # connected, specimens on the workers
+    # until a specimen runs on a worker (not a clock's guess; a worker the test before
+    # killed may still be restarting, so no wait for both)
+    with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
+        t0 = time.monotonic()
+        while not any(client.run(_executing).values()) and time.monotonic() - t0 < 120:
+            time.sleep(0.05)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
     assert p.returncode == 4, stderr[-2000:]

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from engine_jobs import sleep, square_or_die
+from engine_jobs import sleep_marked, square_or_die, wait_for
 from test_robustness import LDPM, SMALL
 
 from ldpm_implicit import study_engine
@@ -40,17 +40,23 @@ def test_a_job_whose_worker_always_dies_is_reported_after_one_rerun():
     assert retried == [2] * study_engine.RETRIES
 
 
-def test_a_stop_ends_busy_workers_within_the_grace_and_reports_them():
-    got = {}
-    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGINT))
-    timer.start()
-    t0 = time.monotonic()
+def test_a_stop_ends_busy_workers_within_the_grace_and_reports_them(tmp_path):
+    got, sent = {}, []
+    marks = [str(tmp_path / f"m{k}") for k in range(3)]
+
+    def stop_once_both_run():             # on what the workers did, not on a clock
+        if wait_for(marks[:2]):
+            sent.append(time.monotonic())
+            os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=stop_once_both_run, daemon=True).start()
     with pytest.raises(KeyboardInterrupt):
         # two jobs of 60 s (a worker's SIGINT ends its sleep: no answer, reported stopped)
-        run_jobs(sleep, [60.0, 60.0, 60.0], 2, lambda j, r: got.__setitem__(len(got), r),
-                 stopped=lambda j: "stopped")
-    assert time.monotonic() - t0 < 1.5 + study_engine.GRACE_S + 2.0
+        run_jobs(sleep_marked, [(60.0, m) for m in marks], 2,
+                 lambda j, r: got.__setitem__(len(got), r), stopped=lambda j: "stopped")
+    assert sent and time.monotonic() - sent[0] < study_engine.GRACE_S + 2.0
     assert list(got.values()) == ["stopped", "stopped"]       # the third never started
+    assert not os.path.exists(marks[2])
 
 
 def _study(tmp_path: Path, seeds: str = "[1, 2]") -> Path:
