@@ -14,13 +14,17 @@ post-peak / explicit to its peak, and writes docs/figures/scaling.png (time agai
 log-log, with fitted exponents) if ``--figure``.
 Run: .venv/bin/python benchmarks/bench_scaling.py [--scales 1,2,4] [--cap 1800] [--figure];
 one run alone: ... --one 13.5 implex --stop-post-peak 0.9 (about 10^5 cells, to just past
-its peak).
+its peak). ``--mpi 4,8``: IMPL-EX to 0.9 x its peak after it on one rank, then on two
+(``mpiexec -n 2``, one after the other: each has the machine), with the speed-up and the
+two curves' agreement (peak, steps, the largest stress difference at a common step up to
+the one rank's peak and over all).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -31,9 +35,24 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def one(scale: float, scheme: str, cap: float, stop: float = 0.2) -> dict:
-    """One run in this process: its JSON record (IMPL-EX to ``stop`` x its peak after it)."""
+def _summed_over_ranks(value: float) -> float:
+    """``value`` summed over the MPI ranks of PETSc's world (no mpi4py needed)."""
+    from petsc4py import PETSc
+
+    v = PETSc.Vec().createMPI((1, PETSc.DECIDE), comm=PETSc.COMM_WORLD)
+    v.setValue(v.getOwnershipRange()[0], value)
+    v.assemble()
+    total = v.sum()
+    v.destroy()
+    return float(total)
+
+
+def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
+        curve: bool = False) -> dict:
+    """One run in this process (or in each rank of an mpiexec): its JSON record (IMPL-EX to
+    ``stop`` x its peak after it); ``curve``: with the stress at every step."""
     import numpy as np
+    from petsc4py import PETSc
 
     from ldpm_implicit.config import Case
     from ldpm_implicit.geometry import generate_mesostructure
@@ -74,7 +93,12 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2) -> dict:
            "lu_factorizations": problem.system.solver.factorizations,
            "peak_MPa": float(force.max() / lattice.width) if len(force) else None,
            "complete": res.complete, "stop": res.stop_reason,
-           "max_rss_GB": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}
+           "ranks": PETSc.COMM_WORLD.getSize(),
+           # every rank's peak resident memory, summed (each holds the whole lattice)
+           "max_rss_GB": _summed_over_ranks(
+               resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)}
+    if curve:
+        out["stress_MPa"] = (force / lattice.width).tolist()
     problem.destroy()
     return out
 
@@ -102,6 +126,57 @@ def table(rows: list[dict]) -> None:
               + f"{i['to_peak_s'] / e['to_peak_s']:.2f} | "
               f"{e['max_rss_GB']:.2f} / {i['max_rss_GB']:.2f} | "
               f"{e['peak_MPa']:.2f} / {i['peak_MPa']:.2f} |")
+
+
+def _launch(cmd: list[str]) -> dict | None:
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=MPI_ENV)
+    line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
+    if done.returncode != 0 or not line.startswith("{"):
+        print(f"{' '.join(cmd[-6:])}: failed ({done.stderr.strip()[-300:]})", flush=True)
+        return None
+    r = json.loads(line)
+    print(json.dumps({k: v for k, v in r.items() if k != "stress_MPa"}), flush=True)
+    return r
+
+
+MPI_ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMP_NUM_THREADS": "1"}
+
+
+def mpi_pair(scale: str, cap: float) -> list[dict]:
+    """IMPL-EX at ``scale`` to 0.9 x its peak after it on one rank, then on two."""
+    run = [sys.executable, __file__, "--one", scale, "implex", "--cap", str(cap),
+           "--stop-post-peak", "0.9", "--curve"]
+    rows = [_launch(run), _launch(["mpiexec", "-n", "2"] + run)]
+    return [r for r in rows if r is not None]
+
+
+def mpi_table(rows: list[dict]) -> None:
+    import numpy as np
+
+    print("| area | DOFs | ranks | to its peak (s) | to 0.9 x after it (s) | speed-up (to "
+          "the peak / whole) | steps | factorizations | peak (MPa) | peak difference | "
+          "largest stress difference: to the peak, all common steps | memory (GB, all "
+          "ranks) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for a in sorted({r["area_factor"] for r in rows}):
+        one_rank = next((r for r in rows if r["area_factor"] == a and r["ranks"] == 1), None)
+        for r in sorted((r for r in rows if r["area_factor"] == a), key=lambda r: r["ranks"]):
+            against = one_rank is not None and r is not one_rank
+            if against:
+                s1, s2 = np.array(one_rank["stress_MPa"]), np.array(r["stress_MPa"])
+                n = min(len(s1), len(s2))
+                k = int(np.argmax(s1)) + 1
+            print(f"| {a:g} x | {r['dofs']} | {r['ranks']} | {r['to_peak_s']:.1f} | "
+                  f"{r['wall_s']:.1f}{'' if r['complete'] else ' (incomplete)'} | "
+                  + (f"{one_rank['to_peak_s'] / r['to_peak_s']:.2f} / "
+                     f"{one_rank['wall_s'] / r['wall_s']:.2f} | " if against else "- | ")
+                  + f"{r['steps']} | {r['factorizations']} | {r['peak_MPa']:.3f} | "
+                  + (f"{r['peak_MPa'] / one_rank['peak_MPa'] - 1:+.2e} | "
+                     f"{np.abs(s1[:k] - s2[:k]).max():.1e} MPa ({k} steps), "
+                     f"{np.abs(s1[:n] - s2[:n]).max():.1e} MPa ({n}) |" if against
+                     else "- | - |")
+                  + f" {r['max_rss_GB']:.2f} |")
 
 
 def figure(rows: list[dict]) -> None:
@@ -153,10 +228,19 @@ def main() -> None:
                     help="one run in this process, e.g. --one 13.5 implex (10^5 cells)")
     ap.add_argument("--stop-post-peak", type=float, default=0.2,
                     help="with --one: IMPL-EX's stop (x its peak after it)")
+    ap.add_argument("--curve", action="store_true", help="with --one: the stresses too")
+    ap.add_argument("--mpi", default=None, metavar="SCALES",
+                    help="IMPL-EX on 1 and on 2 MPI ranks at these scales, e.g. 4,8")
     args = ap.parse_args()
     if args.one:
-        print(json.dumps(one(float(args.one[0]), args.one[1], args.cap,
-                             args.stop_post_peak)))
+        from petsc4py import PETSc
+
+        r = one(float(args.one[0]), args.one[1], args.cap, args.stop_post_peak, args.curve)
+        if PETSc.COMM_WORLD.getRank() == 0:
+            print(json.dumps(r))
+        return
+    if args.mpi:
+        mpi_table([r for scale in args.mpi.split(",") for r in mpi_pair(scale, args.cap)])
         return
     if args.rows:
         rows = [json.loads(line) for line in Path(args.rows).read_text().splitlines()
