@@ -4,8 +4,9 @@ Defaults (pushed under the prefix only where the user set nothing): ``-ldpm_ksp_
 -ldpm_pc_type lu`` with, on one rank and up to ``SMALL_SYSTEM`` unknowns, PETSc's own LU in
 the AMD ordering (``-ldpm_pc_factor_mat_solver_type petsc -ldpm_pc_factor_mat_ordering_type
 amd``: on the 1656-DOF paper specimen a factorization and a solve took 1.2 ms against
-MUMPS's 5 ms, at 6612 DOFs 12 against 24 ms; at 26 364 MUMPS was the faster in one run of
-docs/benchmarks.md's and the slower in another), else the first factor package present of mumps |
+MUMPS's 5 ms, at 6612 DOFs 12 against 24 ms; at 26 364 an IMPL-EX run reached its peak in
+35.9 s against MUMPS's 53.6, at 105 687 in 172.2 against 159.7: docs/benchmarks.md, "The
+factor package by size"), else the first factor package present of mumps |
 umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
 (a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
 and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
@@ -29,7 +30,8 @@ PETSC_INPUT_ERRORS = {86: "a type unknown to this PETSc build",
 
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
-SMALL_SYSTEM = 10000         # unknowns up to which PETSc's own LU is the serial default
+SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial default
+                             # (measured faster at 26 364, level with MUMPS at 105 687)
 # A factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
 # matrix, refactored when a solve takes more than ``-ldpm_lag_iterations`` N) is an option,
 # off by default at every size: IMPL-EX's matrices change too much between its solves
