@@ -17,7 +17,9 @@ one run alone: ... --one 13.5 implex --stop-post-peak 0.9 (about 10^5 cells, to 
 its peak). ``--mpi 4,8``: IMPL-EX to 0.9 x its peak after it on one rank, then on two
 (``mpiexec -n 2``, one after the other: each has the machine), with the speed-up and the
 two curves' agreement (peak, steps, the largest stress difference at a common step up to
-the one rank's peak and over all).
+the one rank's peak and over all). ``--packages 4,8``: IMPL-EX to 0.9 x its peak after it
+on one rank with PETSc's own LU (AMD) and with MUMPS, one after the other (the threshold
+``SMALL_SYSTEM`` of solvers/linear.py).
 """
 
 from __future__ import annotations
@@ -128,8 +130,9 @@ def table(rows: list[dict]) -> None:
               f"{e['peak_MPa']:.2f} / {i['peak_MPa']:.2f} |")
 
 
-def _launch(cmd: list[str]) -> dict | None:
-    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=MPI_ENV)
+def _launch(cmd: list[str], petsc_options: str = "") -> dict | None:
+    env = {**MPI_ENV, "PETSC_OPTIONS": petsc_options} if petsc_options else MPI_ENV
+    done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
     line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
     if done.returncode != 0 or not line.startswith("{"):
         print(f"{' '.join(cmd[-6:])}: failed ({done.stderr.strip()[-300:]})", flush=True)
@@ -149,6 +152,33 @@ def mpi_pair(scale: str, cap: float) -> list[dict]:
            "--stop-post-peak", "0.9", "--curve"]
     rows = [_launch(run), _launch(["mpiexec", "-n", "2"] + run)]
     return [r for r in rows if r is not None]
+
+
+PACKAGES = {"petsc (amd)": "-ldpm_pc_factor_mat_solver_type petsc "
+                           "-ldpm_pc_factor_mat_ordering_type amd",
+            "mumps": "-ldpm_pc_factor_mat_solver_type mumps"}
+
+
+def package_rows(scale: str, cap: float) -> list[dict]:
+    """IMPL-EX at ``scale`` to 0.9 x its peak after it with each factor package."""
+    run = [sys.executable, __file__, "--one", scale, "implex", "--cap", str(cap),
+           "--stop-post-peak", "0.9"]
+    rows = []
+    for name, options in PACKAGES.items():
+        r = _launch(run, options)
+        if r is not None:
+            rows.append({**r, "package": name})
+    return rows
+
+
+def package_table(rows: list[dict]) -> None:
+    print("| area | DOFs | factor package | to its peak (s) | to 0.9 x after it (s) | steps | "
+          "factorizations | peak (MPa) | memory (GB) |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        print(f"| {r['area_factor']:g} x | {r['dofs']} | {r['package']} | "
+              f"{r['to_peak_s']:.1f} | {r['wall_s']:.1f} | {r['steps']} | "
+              f"{r['factorizations']} | {r['peak_MPa']:.4f} | {r['max_rss_GB']:.2f} |")
 
 
 def mpi_table(rows: list[dict]) -> None:
@@ -231,6 +261,8 @@ def main() -> None:
     ap.add_argument("--curve", action="store_true", help="with --one: the stresses too")
     ap.add_argument("--mpi", default=None, metavar="SCALES",
                     help="IMPL-EX on 1 and on 2 MPI ranks at these scales, e.g. 4,8")
+    ap.add_argument("--packages", default=None, metavar="SCALES",
+                    help="IMPL-EX with PETSc's LU and with MUMPS at these scales")
     args = ap.parse_args()
     if args.one:
         from petsc4py import PETSc
@@ -241,6 +273,10 @@ def main() -> None:
         return
     if args.mpi:
         mpi_table([r for scale in args.mpi.split(",") for r in mpi_pair(scale, args.cap)])
+        return
+    if args.packages:
+        package_table([r for scale in args.packages.split(",")
+                       for r in package_rows(scale, args.cap)])
         return
     if args.rows:
         rows = [json.loads(line) for line in Path(args.rows).read_text().splitlines()
