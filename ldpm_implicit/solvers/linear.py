@@ -5,7 +5,7 @@ Defaults (pushed under the prefix only where the user set nothing): ``-ldpm_ksp_
 the AMD ordering (``-ldpm_pc_factor_mat_solver_type petsc -ldpm_pc_factor_mat_ordering_type
 amd``: on the 1656-DOF paper specimen a factorization and a solve took 1.2 ms against
 MUMPS's 5 ms, at 6612 DOFs 12 against 24 ms; at 26 364 an IMPL-EX run reached its peak in
-35.9 s against MUMPS's 53.6, at 105 687 in 172.2 against 159.7: docs/benchmarks.md, "The
+31.7 s against MUMPS's 44.0, at 105 687 in 172.2 against 159.7: docs/benchmarks.md, "The
 factor package by size"), else the first factor package present of mumps |
 umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
 (a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
