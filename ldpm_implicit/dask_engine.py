@@ -149,7 +149,7 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
                 on_retry(job, f"a worker it was given to died ({deaths} "
                               f"time{'s' * (deaths > 1)}); the scheduler gave it to another"
                          if not solo else "the scheduler gave up on it after workers it "
-                         "was queued on died; it ran again alone")
+                         "was given to died; it ran again alone")
         fut.release()
         report(job, result)
 

@@ -20,6 +20,13 @@ def square_or_die(job):
     return x * x
 
 
+def square_or_die_after(job):
+    """``(x, marker, seconds)``: square_or_die((x, marker)) after a sleep of ``seconds``."""
+    x, marker, seconds = job
+    time.sleep(seconds)
+    return square_or_die((x, marker))
+
+
 def sleep_marked(job) -> float:
     """``(seconds, marker)``: touches ``marker`` (it has started), then sleeps."""
     seconds, marker = job

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from engine_jobs import square_or_die
+from engine_jobs import square_or_die, square_or_die_after
 from test_study_engine import _study
 
 from ldpm_implicit.dask_engine import _executing, run_jobs_dask
@@ -54,6 +54,22 @@ def test_a_job_that_kills_every_worker_is_reported_not_raised(client):
                   lambda j, r: got.__setitem__(j[0], r))
     assert got[1] == 1 and got[3] == 9
     assert isinstance(got[2], WorkerDied) and "allowed-failures" in str(got[2])
+
+
+def test_a_job_beside_one_that_kills_its_worker_is_not_reported_dead():
+    # one worker, two threads: job 3 runs beside job 2 at each of job 2's deaths, which
+    # Dask counts against both; the engine runs job 3 again alone
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=True,
+                                  dashboard_address=":0") as one, \
+            distributed.Client(one, set_as_default=False) as c:
+        got, retried = {}, []
+        run_jobs_dask(square_or_die_after, [(2, "always", 0.0), (3, None, 3.0)], c,
+                      lambda j, r: got.__setitem__(j[0], r),
+                      on_retry=lambda j, why: retried.append((j[0], why)))
+    assert got[3] == 9
+    assert isinstance(got[2], WorkerDied)
+    assert (3, "the scheduler gave up on it after workers it was given to died; it ran "
+               "again alone") in retried
 
 
 def _table(out: Path) -> list[dict]:
