@@ -130,27 +130,35 @@ def table(rows: list[dict]) -> None:
               f"{e['peak_MPa']:.2f} / {i['peak_MPa']:.2f} |")
 
 
-def _launch(cmd: list[str], petsc_options: str = "") -> dict | None:
-    env = {**MPI_ENV, "PETSC_OPTIONS": petsc_options} if petsc_options else MPI_ENV
+# every run's environment: mpiexec allowed as root, one OpenMP thread a process
+RUN_ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMP_NUM_THREADS": "1"}
+
+
+def one_command(scale: str, scheme: str, cap: float, *extra: str) -> list[str]:
+    """This script's ``--one`` run as a command line."""
+    return [sys.executable, __file__, "--one", scale, scheme, "--cap", str(cap), *extra]
+
+
+def _launch(cmd: list[str], label: str, petsc_options: str = "") -> dict | None:
+    """Run ``cmd`` (a ``--one`` run, perhaps under mpiexec) in a process of its own: its
+    JSON record, printed without its stresses; None (said, with ``label``) if it failed."""
+    env = {**RUN_ENV, "PETSC_OPTIONS": petsc_options} if petsc_options else RUN_ENV
     done = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
     line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
     if done.returncode != 0 or not line.startswith("{"):
-        print(f"{' '.join(cmd[-6:])}: failed ({done.stderr.strip()[-300:]})", flush=True)
+        print(f"{label}: failed ({done.stderr.strip()[-300:]})", flush=True)
         return None
     r = json.loads(line)
     print(json.dumps({k: v for k, v in r.items() if k != "stress_MPa"}), flush=True)
     return r
 
 
-MPI_ENV = {**os.environ, "OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-           "OMP_NUM_THREADS": "1"}
-
-
 def mpi_pair(scale: str, cap: float) -> list[dict]:
     """IMPL-EX at ``scale`` to 0.9 x its peak after it on one rank, then on two."""
-    run = [sys.executable, __file__, "--one", scale, "implex", "--cap", str(cap),
-           "--stop-post-peak", "0.9", "--curve"]
-    rows = [_launch(run), _launch(["mpiexec", "-n", "2"] + run)]
+    run = one_command(scale, "implex", cap, "--stop-post-peak", "0.9", "--curve")
+    rows = [_launch(run, f"scale {scale}, 1 rank"),
+            _launch(["mpiexec", "-n", "2"] + run, f"scale {scale}, 2 ranks")]
     return [r for r in rows if r is not None]
 
 
@@ -161,11 +169,10 @@ PACKAGES = {"petsc (amd)": "-ldpm_pc_factor_mat_solver_type petsc "
 
 def package_rows(scale: str, cap: float) -> list[dict]:
     """IMPL-EX at ``scale`` to 0.9 x its peak after it with each factor package."""
-    run = [sys.executable, __file__, "--one", scale, "implex", "--cap", str(cap),
-           "--stop-post-peak", "0.9"]
+    run = one_command(scale, "implex", cap, "--stop-post-peak", "0.9")
     rows = []
     for name, options in PACKAGES.items():
-        r = _launch(run, options)
+        r = _launch(run, f"scale {scale}, {name}", options)
         if r is not None:
             rows.append({**r, "package": name})
     return rows
@@ -288,16 +295,9 @@ def main() -> None:
     rows = []
     for scale in args.scales.split(","):
         for scheme in ("explicit_dynamics", "implex"):
-            done = subprocess.run([sys.executable, __file__, "--one", scale, scheme,
-                                   "--cap", str(args.cap)], capture_output=True, text=True,
-                                  cwd=ROOT)
-            line = done.stdout.strip().splitlines()[-1] if done.stdout.strip() else ""
-            if done.returncode != 0 or not line.startswith("{"):
-                print(f"scale {scale} {scheme}: failed ({done.stderr.strip()[-300:]})",
-                      flush=True)
-                continue
-            rows.append(json.loads(line))
-            print(line, flush=True)
+            r = _launch(one_command(scale, scheme, args.cap), f"scale {scale} {scheme}")
+            if r is not None:
+                rows.append(r)
     table(rows)
     if args.figure:
         figure(rows)
