@@ -144,12 +144,15 @@ def run_jobs_dask(fn: Callable, jobs: Sequence, client,
         except Exception as exc:      # fn isolates a job's own failures: this is the cluster's
             result = _lost(exc)
         else:
-            deaths = _deaths(client, fut.key)
-            if (deaths or solo) and on_retry is not None:
-                on_retry(job, f"a worker it was given to died ({deaths} "
-                              f"time{'s' * (deaths > 1)}); the scheduler gave it to another"
-                         if not solo else "the scheduler gave up on it after workers it "
-                         "was given to died; it ran again alone")
+            if solo:
+                why = ("the scheduler gave up on it after workers it was given to died; it "
+                       "ran again alone")
+            else:
+                deaths = _deaths(client, fut.key)
+                why = (f"a worker it was given to died ({deaths} time{'s' * (deaths > 1)}); "
+                       "the scheduler gave it to another") if deaths else None
+            if why and on_retry is not None:
+                on_retry(job, why)
         fut.release()
         report(job, result)
 

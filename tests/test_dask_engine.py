@@ -72,6 +72,17 @@ def test_a_job_beside_one_that_kills_its_worker_is_not_reported_dead():
                "again alone") in retried
 
 
+def _busy_workers(client, timeout_s: float) -> list:
+    """The workers running a task, once one is (polled); [] after ``timeout_s``."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        busy = [w for w, keys in client.run(_executing).items() if keys]
+        if busy:
+            return busy
+        time.sleep(0.05)
+    return []
+
+
 def _table(out: Path) -> list[dict]:
     """study.csv and specimens.csv's rows without the wall-time column (a machine's)."""
     rows = list(csv.DictReader((out / "study.csv").open()))
@@ -110,15 +121,11 @@ def test_a_worker_killed_mid_study_leaves_the_table_unchanged(local_study, clust
     killed = []
 
     def kill_a_busy_worker():
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 60:
-            busy = [w for w, keys in client.run(_executing).items() if keys]
-            if busy:
-                time.sleep(0.5)                  # inside its specimen (PETSc started)
-                os.kill(pids[busy[0]], signal.SIGKILL)
-                killed.append(busy[0])
-                return
-            time.sleep(0.05)
+        busy = _busy_workers(client, 60.0)
+        if busy:
+            time.sleep(0.5)                  # inside its specimen (PETSc started)
+            os.kill(pids[busy[0]], signal.SIGKILL)
+            killed.append(busy[0])
 
     killer = threading.Thread(target=kill_a_busy_worker)
     killer.start()
@@ -153,9 +160,7 @@ def test_a_stopped_study_on_the_cluster_exits_4_and_the_next_one_finishes(local_
     # until a specimen runs on a worker (not a clock's guess; a worker the test before
     # killed may still be restarting, so no wait for both)
     with distributed.Client(cluster.scheduler_address, set_as_default=False) as client:
-        t0 = time.monotonic()
-        while not any(client.run(_executing).values()) and time.monotonic() - t0 < 120:
-            time.sleep(0.05)
+        _busy_workers(client, 120.0)
     p.send_signal(signal.SIGINT)
     stdout, stderr = p.communicate(timeout=60)
     assert p.returncode == 4, stderr[-2000:]
