@@ -1,13 +1,17 @@
 """IMPL-EX's corrections on the iterate's matrix (refactored each iteration, the default)
 against the step's own factorization kept (``corrections_matrix = "step"``, 3, 6 and 10
-iterations): the six paper families (seed 1, frictionless, lateral control) to 20 %
-post-peak, one process. Prints one JSON line a run: steps, matrices (factorizations), per
-step, wall (s), peak (MPa), max out-of-balance, energy residual, complete.
-Run: .venv/bin/python benchmarks/bench_corrections_matrix.py [variant,...]
+iterations; ``"anderson"``, its iterations mixed, 6 and 10): the six paper families (seed 1,
+frictionless, lateral control) to 20 % post-peak, one process, each family's variants one
+after the other. Prints one JSON line a run: steps, matrices (factorizations), per step,
+wall (s), peak (MPa), max out-of-balance, energy residual, complete, then each variant's
+sums.
+Run: .venv/bin/python benchmarks/bench_corrections_matrix.py [variant,...] [--scale S]
+[--families a,b] [--cap SECONDS] (--scale: the specimen's sides x S, 150 x 300 mm at 1)
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 import time
@@ -27,33 +31,50 @@ from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 VARIANTS = {"iterate3": {}, "step3": {"corrections_matrix": "step"},
             "step6": {"corrections_matrix": "step", "corrections": 6},
-            "step10": {"corrections_matrix": "step", "corrections": 10}}
+            "step10": {"corrections_matrix": "step", "corrections": 10},
+            "anderson6": {"corrections_matrix": "anderson", "corrections": 6},
+            "anderson10": {"corrections_matrix": "anderson", "corrections": 10}}
 FAMILIES = ("circles", "ellipses_2", "ellipses_3", "squares", "rectangles_2", "rectangles_3")
 
 
 def main() -> None:
-    names = sys.argv[1].split(",") if len(sys.argv) > 1 else list(VARIANTS)
-    for family in FAMILIES:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("variants", nargs="?", default=",".join(VARIANTS))
+    ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("--families", default=",".join(FAMILIES))
+    ap.add_argument("--cap", type=float, default=None, help="a run's wall-time safety stop")
+    args = ap.parse_args()
+    names = args.variants.split(",")
+    sums = {name: {"steps": 0, "matrices": 0, "wall_s": 0.0} for name in names}
+    for family in args.families.split(","):
         case = Case.load(ROOT / "cases" / f"paper_{family}.toml",
-                         {"loading.kind": "compression", "loading.platens": "frictionless"})
+                         {"loading.kind": "compression", "loading.platens": "frictionless",
+                          "specimen.width": 150.0 * args.scale,
+                          "specimen.height": 300.0 * args.scale})
         lattice = tessellate(case, generate_mesostructure(case)[0])
         for name in names:
             problem = path_problem(case, lattice)
             t0 = time.perf_counter()
             res = follow_path(problem, PathSettings(control="indirect", stop_post_peak=0.2,
-                                                    max_steps=20000, max_lateral_strain=0.05),
+                                                    max_steps=20000, max_lateral_strain=0.05,
+                                                    max_wall_time=args.cap or float("inf")),
                               implex.Settings(**VARIANTS[name]))
             wall = time.perf_counter() - t0
             problem.destroy()
             s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.2)
             n = len(res.records)
-            print(json.dumps({"family": family, "variant": name, "steps": n,
-                              "matrices": res.factorizations,
+            for key, value in (("steps", n), ("matrices", res.factorizations),
+                               ("wall_s", wall)):
+                sums[name][key] += value
+            print(json.dumps({"family": family, "scale": args.scale, "variant": name,
+                              "steps": n, "matrices": res.factorizations,
                               "per_step": round(res.factorizations / n, 2),
                               "wall_s": round(wall, 2), "peak": round(s["peak_stress"], 3),
                               "max_out_of_balance": round(s["max_out_of_balance"], 5),
                               "energy_residual": round(s["energy_residual"], 4),
                               "complete": res.complete}), flush=True)
+    for name, total in sums.items():
+        print(json.dumps({"variant": name, "sum": {k: round(v, 1) for k, v in total.items()}}))
 
 
 if __name__ == "__main__":

@@ -211,24 +211,43 @@ def law_at(system: System, q):
     return respond(system, q, "compression", assemble=False)
 
 
+def anderson_mix(xs: list, fs: list, rs: list) -> np.ndarray:
+    """Anderson's mixing (type II, Walker & Ni 2011) of modified iterations x -> x + f(x):
+    the correction to the newest increment fs[-1] that the last len(xs) - 1 differences of
+    the iterates ``xs``, their increments ``fs`` and residuals ``rs`` give, gamma minimising
+    |rs[-1] - dR gamma|_2: x_new = xs[-1] + fs[-1] - (dX + dF) gamma (returned: the
+    (dX + dF) gamma to subtract; zeros with one iterate). Every iterate meets the step's
+    constraint and every increment keeps it, so the mixed one does too."""
+    if len(xs) < 2:
+        return np.zeros_like(fs[-1])
+    dR = np.diff(np.array(rs), axis=0).T
+    gamma = np.linalg.lstsq(dR, rs[-1], rcond=None)[0]
+    return (np.diff(np.array(xs), axis=0) + np.diff(np.array(fs), axis=0)).T @ gamma
+
+
 def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=None,
             weight=None) -> Trial:
-    """Up to ``ix.corrections`` iterations K(S(q_k)) dq = lambda f_hat - f_int(q_k) with the
-    constraint held (c . dq = 0), S the step's positive stiffness at the iterate (chord: as
-    linear_law's; weight: as linear_step's) from ``trial``; returns the best iterate, with
-    the number of factorizations the iterations took."""
+    """Up to ``ix.corrections`` iterations K dq = lambda f_hat - f_int(q_k) with the
+    constraint held (c . dq = 0) from ``trial``: K the step's positive stiffness at the
+    iterate (chord: as linear_law's; weight: as linear_step's), a factorization each, or
+    the last factorization kept (``corrections_matrix`` "step"; "anderson": its increments
+    mixed over the last ``anderson_depth`` iterates, ``anderson_mix``, the residuals
+    weighed as the out-of-balance is); returns the best iterate, with the number of
+    factorizations the iterations took."""
     asm = system.assembler
     free, fh = asm.free, system.model.load_direction[asm.free]
     q, lam, f, res, err = trial.q, trial.lam, trial.f_int, trial.res, trial.err
     best = (q, lam, f, res, err)
     n = 0
-    keep = ix.corrections_matrix == "step"
+    keep = ix.corrections_matrix != "iterate"
+    depth = ix.anderson_depth if ix.corrections_matrix == "anderson" else 0
     # the law at the iterate with the tangent linear_law reads (``law_at``: linear_step's
     # response has it); the step's matrix kept needs none
     law = None
     if not keep:
         law = res if res.tangent is not None else law_at(system, q)[1]
     db = None
+    xs, fs, rs = [], [], []          # Anderson's: the iterates (q, lambda), increments, residuals
     for _ in range(ix.corrections):
         if not keep:
             _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
@@ -238,8 +257,17 @@ def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=N
             db = solve_free(system, fh)
         da = solve_free(system, lam * fh - f[free])
         dl = bordered_load(c, 0.0, da, db)
+        dq = da + dl * db
+        if depth:
+            r = f[free] - lam * fh
+            xs.append(np.append(q[free], lam))
+            fs.append(np.append(dq, dl))
+            rs.append(r if weight is None else r * weight)
+            del xs[:-depth - 1], fs[:-depth - 1], rs[:-depth - 1]
+            mix = anderson_mix(xs, fs, rs)
+            dq, dl = dq - mix[:-1], dl - mix[-1]
         q = q.copy()
-        q[free] += da + dl * db
+        q[free] += dq
         lam = lam + dl
         # evaluated once for both this iterate's check and the next iteration's matrix (the
         # law's cost is most of an iteration's)

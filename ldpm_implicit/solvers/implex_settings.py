@@ -30,11 +30,15 @@ class Settings(Checked):
                                 doc="a step at most this x the control's first")
     corrections: int = setting(3, lo=0, hi=100,
                                doc="secant iterations on the full law (a factorization "
-                                   "each, unless corrections_matrix = \"step\")")
-    corrections_matrix: str = setting("iterate", choices=("iterate", "step"),
+                                   "each, unless corrections_matrix keeps the step's)")
+    corrections_matrix: str = setting("iterate", choices=("iterate", "step", "anderson"),
                                       doc="the corrections' matrix: the iterate's (refactored), "
                                           "or the step's factorization kept (\"Corrections on "
-                                          "the step's matrix\")")
+                                          "the step's matrix\"), its iterations mixed "
+                                          "(\"anderson\")")
+    anderson_depth: int = setting(4, lo=1, hi=20,
+                                  doc="corrections_matrix = \"anderson\": the earlier "
+                                      "iterates mixed into each")
     correct_above: float = setting(0.003, lo=0.0, hi=0.5,
                                    doc="... where a step's out-of-balance is over this")
     correct_after_jump: bool = setting(False, doc="... also on a step after a marked one")
