@@ -19,7 +19,8 @@ its peak). ``--mpi 4,8``: IMPL-EX to 0.9 x its peak after it on one rank, then o
 two curves' agreement (peak, steps, the largest stress difference at a common step up to
 the one rank's peak and over all). ``--packages 4,8``: IMPL-EX to 0.9 x its peak after it
 on one rank with PETSc's own LU (AMD) and with MUMPS, one after the other (the threshold
-``SMALL_SYSTEM`` of solvers/linear.py).
+``SMALL_SYSTEM`` of solvers/linear.py). ``--one SCALE implex --bands``: where the run's time
+went, before the peak and by the lowest load since it (``load_bands``).
 """
 
 from __future__ import annotations
@@ -49,10 +50,51 @@ def _summed_over_ranks(value: float) -> float:
     return float(total)
 
 
+def load_bands(records, times, facts, tolerance: float = 0.01) -> list[dict]:
+    """Where a run's time went: before the peak, then by the lowest load reached since it
+    (x the peak: 1-0.9, 0.9-0.8, ...), each band's steps, wall time, factorizations, marked
+    steps and the marked ones in balance (out-of-balance within ``tolerance``: the law's
+    jumps and the energy rule's, not a failed balance). ``times``, ``facts``: the wall time
+    and the solver's factorizations at each record."""
+    import numpy as np
+
+    force = np.array([r.force for r in records])
+    k = int(np.argmax(force))
+    lowest = np.minimum.accumulate(np.where(np.arange(len(force)) > k, force, np.inf))
+    dt = np.diff(np.r_[0.0, times])
+    df = np.diff(np.r_[0, facts])
+    jump = np.array([r.jump for r in records])
+    balanced = jump & (np.array([r.out_of_balance for r in records]) <= tolerance)
+    ratio = lowest / force[k]                  # (inf before the peak)
+    post = np.isfinite(ratio)
+    edges = np.round(np.arange(1.0, 0.0, -0.1), 1)
+    masks = [("pre-peak", ~post)]
+    masks += [(f"{hi:.1f}-{lo:.1f}", post & (ratio >= lo) & ((ratio < hi) | (hi == 1.0)))
+              for hi, lo in zip(edges[:-1], edges[1:])]
+    out = []
+    for name, m in masks:
+        if m.any():
+            out.append({"band": name, "steps": int(m.sum()), "wall_s": float(dt[m].sum()),
+                        "factorizations": int(df[m].sum()), "marked": int(jump[m].sum()),
+                        "marked_in_balance": int(balanced[m].sum())})
+    return out
+
+
+def bands_table(r: dict) -> None:
+    print("| load band (x the peak) | steps | wall (s) | ms a step | factorizations a step | "
+          "marked | of them in balance |")
+    print("|---|---|---|---|---|---|---|")
+    for b in r["bands"]:
+        n = b["steps"]
+        print(f"| {b['band']} | {n} | {b['wall_s']:.1f} | {1e3 * b['wall_s'] / n:.0f} | "
+              f"{b['factorizations'] / n:.2f} | {b['marked']} | {b['marked_in_balance']} |")
+
+
 def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
         curve: bool = False) -> dict:
     """One run in this process (or in each rank of an mpiexec): its JSON record (IMPL-EX to
-    ``stop`` x its peak after it); ``curve``: with the stress at every step."""
+    ``stop`` x its peak after it, with its ``load_bands``); ``curve``: with the stress at
+    every step."""
     import numpy as np
     from petsc4py import PETSc
 
@@ -74,15 +116,20 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
     lattice = tessellate(case, meso)
     t_tess = time.perf_counter() - t0
     problem = path_problem(case, lattice)
-    stamps = []
+    stamps, facts = [], []
     explicit = scheme == "explicit_dynamics"
     settings = PathSettings(control="indirect", stop_post_peak=0.9 if explicit else stop,
                             max_steps=10**6 if explicit else 20000, max_lateral_strain=0.05,
                             max_wall_time=cap)
     own = explicit_dynamics.Settings() if explicit else implex.Settings()
     t0 = time.perf_counter()
-    res = follow_path(problem, settings, own,
-                      on_step=lambda *_: stamps.append(time.perf_counter() - t0))
+    solver = problem.system.solver
+
+    def on_step(*_):
+        stamps.append(time.perf_counter() - t0)
+        facts.append(solver.factorizations)
+
+    res = follow_path(problem, settings, own, on_step=on_step)
     wall = time.perf_counter() - t0
     force = np.array([r.force for r in res.records])
     k = int(np.argmax(force)) if len(force) else 0
@@ -99,6 +146,8 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
            # every rank's peak resident memory, summed (each holds the whole lattice)
            "max_rss_GB": _summed_over_ranks(
                resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20)}
+    if not explicit and len(force):
+        out["bands"] = load_bands(res.records, stamps, facts, own.tolerance)
     if curve:
         out["stress_MPa"] = (force / lattice.width).tolist()
     problem.destroy()
@@ -266,6 +315,8 @@ def main() -> None:
     ap.add_argument("--stop-post-peak", type=float, default=0.2,
                     help="with --one: IMPL-EX's stop (x its peak after it)")
     ap.add_argument("--curve", action="store_true", help="with --one: the stresses too")
+    ap.add_argument("--bands", action="store_true",
+                    help="with --one (IMPL-EX): a table of where its time went, by load band")
     ap.add_argument("--mpi", default=None, metavar="SCALES",
                     help="IMPL-EX on 1 and on 2 MPI ranks at these scales, e.g. 4,8")
     ap.add_argument("--packages", default=None, metavar="SCALES",
@@ -277,6 +328,8 @@ def main() -> None:
         r = one(float(args.one[0]), args.one[1], args.cap, args.stop_post_peak, args.curve)
         if PETSc.COMM_WORLD.getRank() == 0:
             print(json.dumps(r))
+            if args.bands and "bands" in r:
+                bands_table(r)
         return
     if args.mpi:
         mpi_table([r for scale in args.mpi.split(",") for r in mpi_pair(scale, args.cap)])
