@@ -48,10 +48,18 @@ def test_a_job_whose_worker_is_killed_runs_again_on_the_cluster(client, tmp_path
                "another" for _, why in retried)
 
 
-def test_a_job_that_kills_every_worker_is_reported_not_raised(client):
-    got = {}
-    run_jobs_dask(square_or_die, [(1, None), (2, "always"), (3, None)], client,
-                  lambda j, r: got.__setitem__(j[0], r))
+def test_a_job_that_kills_every_worker_is_reported_not_raised():
+    # a cluster of its own whose scheduler gives up after one death (the default, 3, and the
+    # engine's run alone after it took 8 worker restarts, 32 s of the suite)
+    import dask
+
+    with dask.config.set({"distributed.scheduler.allowed-failures": 1}), \
+            distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                     dashboard_address=":0") as own, \
+            distributed.Client(own, set_as_default=False) as c:
+        got = {}
+        run_jobs_dask(square_or_die, [(1, None), (2, "always"), (3, None)], c,
+                      lambda j, r: got.__setitem__(j[0], r))
     assert got[1] == 1 and got[3] == 9
     assert isinstance(got[2], WorkerDied) and "allowed-failures" in str(got[2])
 
