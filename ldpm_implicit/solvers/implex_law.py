@@ -4,6 +4,8 @@ strains; the step's bordered linear problem; the secant corrections on the full 
 
 from __future__ import annotations
 
+from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,7 +213,8 @@ def law_at(system: System, q):
     return respond(system, q, "compression", assemble=False)
 
 
-def anderson_mix(xs: list, fs: list, rs: list) -> np.ndarray:
+def anderson_mix(xs: Sequence[np.ndarray], fs: Sequence[np.ndarray],
+                 rs: Sequence[np.ndarray]) -> np.ndarray:
     """Anderson's mixing (type II, Walker & Ni 2011) of modified iterations x -> x + f(x):
     the correction to the newest increment fs[-1] that the last len(xs) - 1 differences of
     the iterates ``xs``, their increments ``fs`` and residuals ``rs`` give, gamma minimising
@@ -247,7 +250,8 @@ def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=N
     if not keep:
         law = res if res.tangent is not None else law_at(system, q)[1]
     db = None
-    xs, fs, rs = [], [], []          # Anderson's: the iterates (q, lambda), increments, residuals
+    # Anderson's history, the last depth + 1: the iterates (q, lambda), increments, residuals
+    xs, fs, rs = (deque(maxlen=depth + 1) for _ in range(3))
     for _ in range(ix.corrections):
         if not keep:
             _, S = linear_law(system, None, ix.min_stiffness, chord, response=law)
@@ -255,15 +259,14 @@ def correct(system: System, trial: Trial, c, ix: Settings, scale, floor, chord=N
             n += 1
         if not keep or db is None:       # (with the matrix kept: the same each time)
             db = solve_free(system, fh)
-        da = solve_free(system, lam * fh - f[free])
+        r = f[free] - lam * fh
+        da = solve_free(system, -r)
         dl = bordered_load(c, 0.0, da, db)
         dq = da + dl * db
         if depth:
-            r = f[free] - lam * fh
             xs.append(np.append(q[free], lam))
             fs.append(np.append(dq, dl))
             rs.append(r if weight is None else r * weight)
-            del xs[:-depth - 1], fs[:-depth - 1], rs[:-depth - 1]
             mix = anderson_mix(xs, fs, rs)
             dq, dl = dq - mix[:-1], dl - mix[-1]
         q = q.copy()
