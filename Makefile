@@ -28,9 +28,10 @@ power: $(STAMP)
 mesostructures: $(STAMP)
 	$(VENV)/bin/ldpm generate $(PAPER_CASES) -o $(OUT)/mesostructures
 
-# two processes (pytest-xdist): the suite's runs are single-threaded; `-n 0` for one
+# two processes (pytest-xdist): the suite's runs are single-threaded; `-n 0` for one.
+# loadgroup: the tests of one xdist_group share a worker, so its module fixtures are made once
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest -q -n 2
+	$(VENV)/bin/python -m pytest -q -n 2 --dist loadgroup
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check ldpm_implicit tests benchmarks cases

@@ -1,4 +1,6 @@
-"""Shared fixtures: the paper's six cases are generated once per test session."""
+"""Shared fixtures: the paper's six cases are generated once per test session (a
+session a worker under pytest-xdist: their tests share one, ``xdist_group("paper_families")``
+with make test's ``--dist loadgroup``)."""
 
 from __future__ import annotations
 

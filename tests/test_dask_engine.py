@@ -20,6 +20,8 @@ from ldpm_implicit.studies import study
 from ldpm_implicit.study_engine import WorkerDied
 
 distributed = pytest.importorskip("distributed")
+# the module's cluster and local study are made once, on one worker (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("dask_cluster")
 
 
 @pytest.fixture(scope="module")

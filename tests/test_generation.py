@@ -10,6 +10,9 @@ from ldpm_implicit.config import Distribution, parse_case
 from ldpm_implicit.geometry import superellipse as se
 from ldpm_implicit.geometry.grading import draw_shifted_gamma
 
+# the six paper specimens generated once, on one worker (conftest.py)
+pytestmark = pytest.mark.xdist_group("paper_families")
+
 
 @pytest.mark.parametrize("family", PAPER_FAMILIES)
 def test_paper_case_fraction_and_grading(paper_mesostructures, family):

@@ -250,6 +250,7 @@ def test_the_solve_check_reads_the_norm_of_the_current_matrix(small_lattice):
     system.destroy()
 
 
+@pytest.mark.xdist_group("paper_families")   # conftest.py's specimens, made once
 @pytest.mark.parametrize("family", PAPER_FAMILIES)
 def test_macroscopic_elasticity_against_affine(paper_mesostructures, family, capsys):
     case, meso = paper_mesostructures[family]

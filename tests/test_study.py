@@ -8,6 +8,9 @@ import pytest
 from ldpm_implicit.cli import main
 from ldpm_implicit.io.plots import is_png
 
+# the module's study is run once, on one worker (make test's --dist loadgroup)
+pytestmark = pytest.mark.xdist_group("study")
+
 FAMILY = """seed = 1
 [specimen]
 width = 30.0

@@ -15,6 +15,9 @@ from ldpm_implicit.tessellation.grid import array_edges, array_triangles, triang
 from ldpm_implicit.tessellation.lattice import BOTTOM, TOP
 from ldpm_implicit.tessellation.quality import closure, containment
 
+# the six paper specimens generated and tessellated once, on one worker (conftest.py)
+pytestmark = pytest.mark.xdist_group("paper_families")
+
 
 @pytest.fixture(scope="module")
 def paper_lattices(paper_mesostructures):

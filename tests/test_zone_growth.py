@@ -145,6 +145,7 @@ def uninterrupted(tmp_path_factory):
     return case, folder / "a"
 
 
+@pytest.mark.xdist_group("growing")   # the uninterrupted run made once, on one worker
 @pytest.mark.parametrize("rows", [10, 30], ids=["before-growth", "after-growth"])
 def test_a_growing_run_killed_and_resumed_is_the_uninterrupted_one(tmp_path, uninterrupted,
                                                                    rows):
