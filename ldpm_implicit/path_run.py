@@ -24,7 +24,7 @@ from .io.run_dir import CurveWriter, RunDir
 from .io.run_outputs import finish_outputs, snapshot_due, whole_state
 from .scenes import scene_for
 from .solvers.driver import follow_path
-from .solvers.linear import OptionsError, SolverError
+from .solvers.linear import OptionsError, SolverError, blas_library
 from .solvers.problem import PathProblem
 from .zone_growth import Grow
 from .zone_growth import snapshot as _snapshot
@@ -236,6 +236,7 @@ def _head(case: Case, lattice, problem: PathProblem, base: dict, resume) -> dict
             "out_of_balance_measure": balance_measure(sc),
             "n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
             "n_dofs": int(system.assembler.n_free), "solver": system.solver.description,
+            "blas": blas_library(),     # MUMPS's speed, hence the default package, rests on it
             "resumed_from_step": resume["loop_step"] if resume else None}
 
 

@@ -259,6 +259,7 @@ def run_elastic(case: Case, lattice, out: Path) -> dict:
     """Elastic run: one linear solve for the case's platen displacement."""
     from .io.results import write_displacements_vtu
     from .mechanics.model import affine_elastic_constants
+    from .solvers.linear import blas_library
     from .solvers.static import apparent_elastic, elastic_solution, make_system
 
     load = case.require_loading()
@@ -274,6 +275,7 @@ def run_elastic(case: Case, lattice, out: Path) -> dict:
                    **affine_elastic_constants(lattice, case.material.params),
                    "n_dofs": int(system.assembler.n_free), "n_facets": lattice.n_facets,
                    "n_particles": lattice.n_cells, "solver": system.solver.description,
+                   "blas": blas_library(),
                    "wall_time_s": {"setup_s": t1 - t0, "solve_s": t2 - t1}}
         if system.assembler.rank == 0:
             write_displacements_vtu(out / "displacements.vtu", lattice, sol["q"])

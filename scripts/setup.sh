@@ -28,6 +28,20 @@ if ! has_petsc; then
     echo "$dir" > "$site/petsc_debian.pth"
 fi
 
+# MUMPS and UMFPACK factor in dense BLAS kernels, and Debian's default libblas.so.3 is the
+# reference BLAS; OpenBLAS is its drop-in alternative (serial: one thread a process, as the
+# suite's and a study's processes are). On it MUMPS took an IMPL-EX run of 26 364 unknowns
+# in 0.71 x the time of PETSc's own LU (docs/benchmarks.md, "The factor package by size");
+# on the reference BLAS in 1.3 x. Optional: without it everything runs, large runs slower.
+has_openblas() { ldconfig -p 2>/dev/null | grep -q 'libopenblas'; }
+if ! has_openblas && command -v apt-get >/dev/null 2>&1; then
+    echo "setup: installing OpenBLAS (libopenblas0-serial) for PETSc's factor packages" >&2
+    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
+    { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
+        $SUDO apt-get install -y -qq libopenblas0-serial >/dev/null; } \
+        || echo "setup: OpenBLAS not installed; the reference BLAS is used (slower MUMPS)" >&2
+fi
+
 "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null
 "$VENV/bin/python" -m pip install -q -c constraints.txt -e '.[test]'
 has_petsc || { echo "setup: petsc4py still not importable from $VENV" >&2; exit 1; }

@@ -142,3 +142,20 @@ def test_the_direct_default_counts_one_factorization_a_matrix():
     solver.solve(b, x)
     assert solver.factorizations == 2
     solver.destroy()
+
+
+def test_the_default_factor_package_follows_the_blas(monkeypatch):
+    """PETSc's own LU up to 50 000 unknowns on the reference BLAS, up to 10 000 on an
+    optimised one (MUMPS's dense fronts run on it: docs/benchmarks.md)."""
+    from ldpm_implicit.solvers import linear
+
+    mapped = linear.blas_library()
+    assert mapped == "" or "lib" in mapped        # this process's, as /proc/self/maps has it
+    reference = "/usr/lib/x86_64-linux-gnu/blas/libblas.so.3"
+    openblas = "/usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3"
+    for path, small in ((reference, 50000), (openblas, 10000)):
+        monkeypatch.setattr(linear, "blas_library", lambda p=path: p)
+        assert linear.small_system() == small
+        assert linear.default_factor_package(False, small) == "petsc"
+        assert linear.default_factor_package(False, small + 1) == linear.pivoting_package(False)
+        assert linear.default_factor_package(True, 100) == linear.pivoting_package(True)

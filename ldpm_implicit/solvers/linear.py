@@ -1,12 +1,14 @@
 """Linear solves through a PETSc KSP configured from the options database.
 
 Defaults (pushed under the prefix only where the user set nothing): ``-ldpm_ksp_type preonly
--ldpm_pc_type lu`` with, on one rank and up to ``SMALL_SYSTEM`` unknowns, PETSc's own LU in
+-ldpm_pc_type lu`` with, on one rank and up to ``small_system()`` unknowns, PETSc's own LU in
 the AMD ordering (``-ldpm_pc_factor_mat_solver_type petsc -ldpm_pc_factor_mat_ordering_type
 amd``: on the 1656-DOF paper specimen a factorization and a solve took 1.2 ms against
-MUMPS's 5 ms, at 6612 DOFs 12 against 24 ms; at 26 364 an IMPL-EX run reached its peak in
-31.7 s against MUMPS's 44.0, at 105 687 in 172.2 against 159.7: docs/benchmarks.md, "The
-factor package by size"), else the first factor package present of mumps |
+MUMPS's 5 ms; the crossing depends on the BLAS that MUMPS's dense fronts run on: with
+OpenBLAS an IMPL-EX run at 26 364 DOFs took 0.71 x the time with MUMPS, level at 14 874,
+slower at 6612; with the reference BLAS 1.3 x at 26 364 and level at 105 687:
+docs/benchmarks.md, "The factor package by size"), else the first factor package present of
+mumps |
 umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
 (a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
 and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
@@ -17,6 +19,9 @@ reason.
 """
 
 from __future__ import annotations
+
+import functools
+from pathlib import Path
 
 import numpy as np
 
@@ -30,8 +35,10 @@ PETSC_INPUT_ERRORS = {86: "a type unknown to this PETSc build",
 
 
 RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 x its rtol)
-SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial default
-                             # (measured faster at 26 364, level with MUMPS at 105 687)
+SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial default on
+                             # the reference BLAS (faster at 26 364, level at 105 687) ...
+SMALL_SYSTEM_FAST_BLAS = 10000   # ... and on an optimised one (MUMPS level at 14 874)
+OPTIMISED_BLAS = ("openblas", "blis", "mkl", "atlas")
 # A factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
 # matrix, refactored when a solve takes more than ``-ldpm_lag_iterations`` N) is an option,
 # off by default at every size: IMPL-EX's matrices change too much between its solves
@@ -72,10 +79,33 @@ def factor_packages() -> list[str]:
     return [v for k, v in names.items() if PETSc.Sys.hasExternalPackage(k)]
 
 
+@functools.cache
+def blas_library() -> str:
+    """The BLAS this process runs PETSc's factor packages on: the path of the libblas (or
+    MKL) mapped into it, "" where that cannot be read (not Linux, PETSc not loaded yet)."""
+    from petsc4py import PETSc  # noqa: F401  (loads PETSc's libraries, its BLAS among them)
+
+    try:
+        with open("/proc/self/maps") as fh:
+            paths = {line.split()[-1] for line in fh if "/lib" in line}
+    except OSError:      # pragma: no cover - not Linux
+        return ""
+    names = sorted(p for p in paths if Path(p).name.startswith(("libblas", "libmkl_rt")))
+    return names[0] if names else ""
+
+
+def small_system() -> int:
+    """Unknowns up to which PETSc's own LU is the serial default: fewer where MUMPS's
+    dense kernels run on an optimised BLAS (docs/benchmarks.md, "The factor package by
+    size")."""
+    fast = any(tag in blas_library().lower() for tag in OPTIMISED_BLAS)
+    return SMALL_SYSTEM_FAST_BLAS if fast else SMALL_SYSTEM
+
+
 def default_factor_package(parallel: bool, size: int = 0) -> str:
     """The factor package of the default LU: PETSc's own for a small serial system (the
     fastest there, docs/benchmarks.md), else the first pivoting package present."""
-    if not parallel and 0 < size <= SMALL_SYSTEM:
+    if not parallel and 0 < size <= small_system():
         return "petsc"
     return pivoting_package(parallel)
 
