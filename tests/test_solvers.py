@@ -244,14 +244,13 @@ def test_explicit_softening_peak_within_its_tolerance_of_explicit_dynamics():
 
 
 def test_loose_steps_in_a_row_hand_over_to_relaxation_and_back():
-    """A force tolerance no step can reach (1e-15) makes every step a loose one: after five
-    the control hands over to relaxation, whose damped Newton cannot converge either, so it
-    takes a linearly implicit step; in equilibrium again the control resumes, and the path
-    is still the closed form (no snap-back with n = 3). MUMPS: its rounding leaves more than
-    1e-15 (PETSc's own LU, the default here, happens to reach it on this 3-cell chain)."""
+    """A force tolerance no step can reach (1e-200: 1e-15 was reached on this 3-cell chain
+    by one factor package or the other, as the BLAS rounded) makes every step a loose one:
+    after five the control hands over to relaxation, whose damped Newton cannot converge
+    either, so it takes a linearly implicit step; in equilibrium again the control resumes,
+    and the path is still the closed form (no snap-back with n = 3)."""
     chain, result = run_chain(3, "displacement", relaxation_steps=50, fallback=False,
-                              petsc_options={"pc_factor_mat_solver_type": "mumps"},
-                              tol_force=1e-15, tol_energy=0.0, max_iterations=4)
+                              tol_force=1e-200, tol_energy=0.0, max_iterations=4)
     messages = [m for _, m in result.failures]
     assert any("5 steps in a row only reached the loose tolerance" in m for m in messages)
     assert any("linearly implicit step" in m for m in messages)
