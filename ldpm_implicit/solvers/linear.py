@@ -39,6 +39,7 @@ SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial
                              # the reference BLAS (faster at 26 364, level at 105 687) ...
 SMALL_SYSTEM_FAST_BLAS = 10000   # ... and on an optimised one (MUMPS level at 14 874)
 OPTIMISED_BLAS = ("openblas", "blis", "mkl", "atlas")
+BLAS_NAMES = ("libblas", "libopenblas", "libblis", "libmkl_rt")   # as mapped into a process
 # A factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
 # matrix, refactored when a solve takes more than ``-ldpm_lag_iterations`` N) is an option,
 # off by default at every size: IMPL-EX's matrices change too much between its solves
@@ -81,8 +82,9 @@ def factor_packages() -> list[str]:
 
 @functools.cache
 def blas_library() -> str:
-    """The BLAS this process runs PETSc's factor packages on: the path of the libblas (or
-    MKL) mapped into it, "" where that cannot be read (not Linux, PETSc not loaded yet)."""
+    """The BLAS this process runs PETSc's factor packages on: the path of the libblas (else
+    the OpenBLAS, BLIS or MKL library) mapped into it; "" where none is, or /proc/self/maps
+    cannot be read (not Linux): then small_system() takes the reference BLAS's threshold."""
     from petsc4py import PETSc  # noqa: F401  (loads PETSc's libraries, its BLAS among them)
 
     try:
@@ -90,7 +92,9 @@ def blas_library() -> str:
             paths = {line.split()[-1] for line in fh if "/lib" in line}
     except OSError:      # pragma: no cover - not Linux
         return ""
-    names = sorted(p for p in paths if Path(p).name.startswith(("libblas", "libmkl_rt")))
+    # not numpy's or scipy's own copy (a wheel's "<package>.libs/"): PETSc does not use it
+    names = [p for p in paths if Path(p).name.startswith(BLAS_NAMES) and ".libs/" not in p]
+    names.sort(key=lambda p: (not Path(p).name.startswith("libblas"), p))
     return names[0] if names else ""
 
 
