@@ -19,7 +19,7 @@ its peak). ``--mpi 4,8``: IMPL-EX to 0.9 x its peak after it on one rank, then o
 two curves' agreement (peak, steps, the largest stress difference at a common step up to
 the one rank's peak and over all). ``--packages 4,8``: IMPL-EX to 0.9 x its peak after it
 on one rank with PETSc's own LU (AMD) and with MUMPS, one after the other (the threshold
-``SMALL_SYSTEM`` of solvers/linear.py). ``--one SCALE implex --bands``: where the run's time
+``small_system()`` of solvers/linear.py). ``--one SCALE implex --bands``: where the run's time
 went, before the peak and by the lowest load since it (``load_bands``).
 """
 

@@ -13,6 +13,14 @@ site=$("$VENV/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["pur
 
 has_petsc() { "$VENV/bin/python" -c 'import petsc4py.PETSc' >/dev/null 2>&1; }
 
+# Debian packages through apt-get (sudo unless root), the package lists refreshed once
+updated=""
+apt_install() {
+    local sudo=""; [ "$(id -u)" -ne 0 ] && sudo=sudo
+    [ -n "$updated" ] || { $sudo apt-get update -qq && updated=1; } || return 1
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "$@" >/dev/null
+}
+
 if ! has_petsc; then
     # Debian's petsc4py lives outside sys.path (/usr/lib/petsc is an alternative that
     # only petsc-dev provides), so point the venv at its dist-packages directly.
@@ -20,9 +28,7 @@ if ! has_petsc; then
     dir=$(find_debian || true)
     if [ -z "$dir" ]; then
         echo "setup: petsc4py missing, installing Debian's python3-petsc4py" >&2
-        SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
-        $SUDO apt-get update -qq
-        DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-petsc4py >/dev/null
+        apt_install python3-petsc4py
         dir=$(find_debian)
     fi
     echo "$dir" > "$site/petsc_debian.pth"
@@ -36,9 +42,7 @@ fi
 has_openblas() { ldconfig -p 2>/dev/null | grep -q 'libopenblas'; }
 if ! has_openblas && command -v apt-get >/dev/null 2>&1; then
     echo "setup: installing OpenBLAS (libopenblas0-serial) for PETSc's factor packages" >&2
-    SUDO=""; [ "$(id -u)" -ne 0 ] && SUDO=sudo
-    { $SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive \
-        $SUDO apt-get install -y -qq libopenblas0-serial >/dev/null; } \
+    apt_install libopenblas0-serial \
         || echo "setup: OpenBLAS not installed; the reference BLAS is used (slower MUMPS)" >&2
 fi
 

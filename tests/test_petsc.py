@@ -147,12 +147,20 @@ def test_the_direct_default_counts_one_factorization_a_matrix():
 def test_the_default_factor_package_follows_the_blas(monkeypatch):
     """PETSc's own LU up to 50 000 unknowns on the reference BLAS, up to 10 000 on an
     optimised one (MUMPS's dense fronts run on it: docs/benchmarks.md)."""
+    from pathlib import Path
+
     from ldpm_implicit.solvers import linear
 
-    mapped = linear.blas_library()
-    assert mapped == "" or "lib" in mapped        # this process's, as /proc/self/maps has it
+    if Path("/proc/self/maps").exists():           # Linux: PETSc's BLAS is mapped
+        assert Path(linear.blas_library()).name.startswith(linear.BLAS_NAMES)
     reference = "/usr/lib/x86_64-linux-gnu/blas/libblas.so.3"
     openblas = "/usr/lib/x86_64-linux-gnu/openblas-serial/libblas.so.3"
+    numpys = ".venv/lib/python3.11/site-packages/numpy.libs/libopenblas64_p-r0.so"
+    # the libblas PETSc links, before its OpenBLAS core and never numpy's own copy
+    assert linear.blas_among({numpys, reference, "/usr/lib/libm.so.6"}) == reference
+    assert linear.blas_among({numpys, "/usr/lib/x86_64-linux-gnu/openblas-serial/"
+                              "libopenblas-r0.3.21.so", openblas}) == openblas
+    assert linear.blas_among({numpys, "/usr/lib/libm.so.6"}) == ""
     for path, small in ((reference, 50000), (openblas, 10000)):
         monkeypatch.setattr(linear, "blas_library", lambda p=path: p)
         assert linear.small_system() == small

@@ -89,10 +89,15 @@ def blas_library() -> str:
 
     try:
         with open("/proc/self/maps") as fh:
-            paths = {line.split()[-1] for line in fh if "/lib" in line}
+            return blas_among({line.split()[-1] for line in fh if "/lib" in line})
     except OSError:      # pragma: no cover - not Linux
         return ""
-    # not numpy's or scipy's own copy (a wheel's "<package>.libs/"): PETSc does not use it
+
+
+def blas_among(paths) -> str:
+    """Of the libraries ``paths`` mapped into a process, the BLAS PETSc calls: a libblas
+    first, else an OpenBLAS, BLIS or MKL library by name; never numpy's or scipy's own copy
+    (a wheel's "<package>.libs/"), which PETSc does not use; "" if none."""
     names = [p for p in paths if Path(p).name.startswith(BLAS_NAMES) and ".libs/" not in p]
     names.sort(key=lambda p: (not Path(p).name.startswith("libblas"), p))
     return names[0] if names else ""
