@@ -4,9 +4,11 @@ interrupted (resumable with ``--resume``)."""
 
 from __future__ import annotations
 
+import _thread
 import signal
 import sys
 import threading
+import time
 import warnings
 
 
@@ -30,7 +32,7 @@ import shlex  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 # light on purpose: main() takes SIGTERM before numpy and PETSc are loaded (by the commands)
-from .errors import CaseError, LdpmWarning, OptionsError, SolverError  # noqa: E402
+from .errors import CaseError, LdpmWarning, OptionsError, SolverError, StopSignal  # noqa: E402
 
 
 def _summary_line(case_name: str, summary: dict, out: Path) -> str:
@@ -331,9 +333,35 @@ _signals_taken: list[int] = []
 def _stop(signum, frame):
     """SIGTERM and SIGINT outside a load path (a run's loop installs its own handlers and
     stops at the next step boundary): as Ctrl-C, and noted, because an import that the
-    signal interrupts may turn it into another error (numpy raises ImportError)."""
+    signal interrupts may turn it into another error (numpy raises ImportError). Only the
+    first is raised: a second (OpenMPI's singleton orted forwards the process group's
+    SIGTERM) would break into the stop's own clean-up on its way to main, or escape main
+    and end the process with a traceback instead of exit 4; so a second Ctrl-C does not cut
+    a study's grace for its workers (study_engine.GRACE_S) short."""
     _signals_taken.append(signum)
-    raise KeyboardInterrupt
+    if len(_signals_taken) == 1:
+        raise StopSignal
+
+
+def _stop_swallowed(hook):
+    """sys.unraisablehook that gives a stop the code could not raise another try: raised in
+    a callback (a weakref's, during an import), it would be printed as "Exception ignored"
+    and the command would go on to the end. The signal is sent again, to the main thread,
+    by another thread a moment later: sent from here (os.kill, raise_signal) it would be
+    taken at once, inside this hook, and be swallowed again."""
+    def again(unraisable):
+        if not isinstance(unraisable.exc_value, StopSignal):
+            hook(unraisable)
+            return
+        signum = _signals_taken[0]
+        _signals_taken.clear()
+        _thread.start_new_thread(_send_later, (threading.main_thread().ident, signum))
+    return again
+
+
+def _send_later(thread_id: int, signum: int) -> None:
+    time.sleep(0.05)         # past the hook's last instruction: there the signal is lost
+    signal.pthread_kill(thread_id, signum)
 
 
 def main(argv: list[str] | None = None, exiting: bool = False) -> int:
@@ -344,8 +372,10 @@ def main(argv: list[str] | None = None, exiting: bool = False) -> int:
     _signals_taken.clear()
     previous = ({s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
                 if main_thread else {})
-    show = warnings.showwarning
+    show, unraisable = warnings.showwarning, sys.unraisablehook
     warnings.showwarning = _warning_line(show)
+    if main_thread:
+        sys.unraisablehook = _stop_swallowed(unraisable)
     try:
         return _command(build_parser().parse_args(argv))
     except BaseException as exc:     # from the first instruction on, also while importing
@@ -354,7 +384,7 @@ def main(argv: list[str] | None = None, exiting: bool = False) -> int:
         print("ldpm: interrupted", file=sys.stderr)
         return 4
     finally:
-        warnings.showwarning = show
+        warnings.showwarning, sys.unraisablehook = show, unraisable
         for s, h in previous.items():
             if exiting and _signals_taken:
                 h = signal.SIG_IGN

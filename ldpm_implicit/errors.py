@@ -19,6 +19,13 @@ class OptionsError(SolverError):
     input (the CLI: one line, exit code 2)."""
 
 
+class StopSignal(KeyboardInterrupt):
+    """SIGTERM or SIGINT taken as Ctrl-C (the CLI, a study's worker). A subclass, not
+    KeyboardInterrupt itself: CPython (3.11) notes a plain KeyboardInterrupt that leaves any
+    ``exec`` of a string (a dataclass's methods are made so, at import) and then ends a
+    ``python -m`` process by SIGINT whatever its exit code; its check is on the exact type."""
+
+
 class LdpmWarning(UserWarning):
     """A note on a run the API does not print (a finished run's files rewritten from its
     checkpoint, a folder that cannot be locked); ``ldpm`` prints each as one line."""

@@ -25,6 +25,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 
+from .errors import StopSignal
+
 RETRIES = 1          # a job whose worker died is run again this many times
 GRACE_S = 5.0        # after a stop: how long busy workers have to stop with a checkpoint
 POLL_S = 0.5         # the engine's wait between two looks at its workers
@@ -39,9 +41,12 @@ _stop_asked = False
 
 
 def _worker_stop(signum, frame):
+    """The first stop raised; a second (the batch system's group signal and the engine's
+    own both reach a busy worker) would break into the first one's way out."""
     global _stop_asked
-    _stop_asked = True
-    raise KeyboardInterrupt
+    if not _stop_asked:
+        _stop_asked = True
+        raise StopSignal
 
 
 def stop_asked() -> bool:
@@ -59,13 +64,15 @@ def _watch_parent(parent: int) -> None:
 
 def _worker_main(conn: Connection, fn: Callable, parent: int) -> None:
     """A worker: jobs from its pipe until it closes. It starts with the stop signals ignored
-    (the engine starts it so) and installs its handlers here: a signal in its first moments
-    is not a traceback from the interpreter's start (the engine stops or kills a worker
-    that did not take it)."""
-    for s in STOP_SIGNALS:
-        signal.signal(s, _worker_stop)
+    (the engine starts it so) and installs its handlers here, once its watch on the parent
+    runs (a stop inside a thread's start breaks threading's lock: a RuntimeError); whatever
+    a stop ends in, the worker returns quietly, no traceback (the engine stops or kills a
+    worker that did not take it, and reports its job)."""
     threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
     try:
+        for s in STOP_SIGNALS:
+            signal.signal(s, _worker_stop)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)   # blocked by _start
         while True:
             try:
                 job = conn.recv()
@@ -77,6 +84,13 @@ def _worker_main(conn: Connection, fn: Callable, parent: int) -> None:
             conn.send(answer)
     except (KeyboardInterrupt, BrokenPipeError, EOFError):
         return             # the study stopped: its engine reports the job as not done
+    except BaseException:
+        if _stop_asked:
+            return         # an error the stop caused where it landed
+        raise
+    finally:               # a signal after the last job ends no frame with a traceback
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
 
 
 @dataclass
@@ -91,11 +105,14 @@ class _Worker:
 def _start(ctx, fn: Callable) -> _Worker:
     here, there = ctx.Pipe()
     proc = ctx.Process(target=_worker_main, args=(there, fn, os.getpid()), daemon=True)
-    # The child must start with the stop signals ignored: a disposition survives fork and
-    # exec, a mask does not survive multiprocessing's spawn. So this process ignores them
-    # while it starts the child, with them blocked: one arriving meanwhile stays pending
-    # (Linux keeps a blocked signal even when ignored) and is taken when unblocked; one
-    # already pending is discarded by SIG_IGN, so it is noted first and raised again.
+    # The child must start with the stop signals ignored (a disposition survives fork and
+    # exec): one in its first moments is then no traceback from the interpreter's start.
+    # So this process ignores them while it starts the child, with them blocked: one
+    # arriving meanwhile stays pending (Linux keeps a blocked signal even when ignored) and
+    # is taken when unblocked; one already pending is discarded by SIG_IGN, so it is noted
+    # first and raised again. The mask survives the spawn too: the worker unblocks them
+    # once its handlers are in place (it did not, and every worker but the first of a study
+    # ran deaf to its stop: killed after GRACE_S, without its checkpoint).
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     pending = signal.sigpending() & set(STOP_SIGNALS)
     handlers = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}

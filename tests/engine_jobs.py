@@ -44,3 +44,20 @@ def wait_for(paths, timeout_s: float = 120.0) -> bool:
             return True
         time.sleep(0.02)
     return False
+
+
+def stop_turned_into_an_error(job) -> None:
+    """A stop that lands in an import numpy turns into an ImportError: the worker's own
+    SIGINT (its study's stop), raised again as another error."""
+    try:
+        signal.raise_signal(signal.SIGINT)
+    except KeyboardInterrupt as exc:
+        raise ImportError("numpy: the C extensions failed to load") from exc
+
+
+def blocked_stop_signals(job) -> list[int]:
+    """The stop signals the worker's thread has blocked (after a moment, so that each job
+    of a batch gets a worker of its own)."""
+    time.sleep(0.3)
+    blocked = signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    return sorted(int(s) for s in blocked & {signal.SIGINT, signal.SIGTERM})

@@ -1,0 +1,85 @@
+"""Where a stop signal lands badly: inside an ``exec`` of a string (dataclasses make their
+methods so, at import), in a callback whose errors Python only prints, in a study's worker
+that turns it into another error. Each is made to happen on purpose here (a timer, a
+weakref's callback, a job); the group signal at random moments is test_study_engine's."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from engine_jobs import blocked_stop_signals, stop_turned_into_an_error
+
+from ldpm_implicit.study_engine import WorkerDied, run_jobs
+
+ROOT = Path(__file__).resolve().parents[1]
+
+IN_EXEC = """
+import signal, sys
+from ldpm_implicit import cli
+signal.signal(signal.SIGALRM, cli._stop)
+signal.setitimer(signal.ITIMER_REAL, 0.05)
+try:
+    exec("while True: pass")
+except KeyboardInterrupt:
+    sys.exit(4)
+"""
+
+IN_A_CALLBACK = """
+import signal, sys, time, weakref
+from ldpm_implicit import cli
+signal.signal(signal.SIGTERM, cli._stop)
+sys.unraisablehook = cli._stop_swallowed(sys.unraisablehook)
+class Owner:
+    pass
+owner = Owner()
+ref = weakref.ref(owner, lambda r: signal.raise_signal(signal.SIGTERM))
+try:
+    del owner                  # the callback takes the stop; Python prints and drops it
+    time.sleep(10.0)
+    sys.exit(0)
+except KeyboardInterrupt:
+    sys.exit(4)
+"""
+
+
+def _as_module(tmp_path: Path, text: str) -> subprocess.CompletedProcess:
+    """``python -m`` (as the tests' and a batch script's ``python -m ldpm_implicit.cli``):
+    the way of starting Python whose exit a plain KeyboardInterrupt in an exec overrides."""
+    (tmp_path / "landing.py").write_text(text)
+    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    return subprocess.run([sys.executable, "-m", "landing"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_a_stop_inside_an_exec_ends_python_m_with_the_exit_code_not_sigint(tmp_path):
+    r = _as_module(tmp_path, IN_EXEC)
+    assert r.returncode == 4, (r.returncode, r.stderr)
+
+
+def test_a_stop_a_callback_swallowed_is_taken_again_within_a_second(tmp_path):
+    t0 = time.monotonic()
+    r = _as_module(tmp_path, IN_A_CALLBACK)
+    assert r.returncode == 4, (r.returncode, r.stderr)
+    assert time.monotonic() - t0 < 8.0              # not after the 10 s sleep
+    assert "Exception ignored" not in r.stderr, r.stderr
+
+
+def test_a_worker_whose_job_turns_the_stop_into_an_error_ends_without_traceback(capfd):
+    got = {}
+    run_jobs(stop_turned_into_an_error, [1], 1, got.__setitem__)
+    assert isinstance(got[1], WorkerDied)             # no answer: the engine's to report
+    assert "Traceback" not in capfd.readouterr().err
+
+
+def test_every_worker_takes_its_stop_not_only_the_first():
+    got = {}
+    run_jobs(blocked_stop_signals, [1, 2, 3], 3, got.__setitem__)
+    assert got == {1: [], 2: [], 3: []}     # workers started while the engine blocks them
+
+
+if sys.platform != "linux":        # pragma: no cover
+    pytest.skip("POSIX signals and Linux process groups", allow_module_level=True)
