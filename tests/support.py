@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -72,13 +73,15 @@ def chain_problem(chain, params, petsc_options=None):
     return make_problem(model, chain.lattice(), gauge, None, petsc_options)
 
 
-def kill_when(cmd, curve: Path, rows: int, sig) -> int:
-    """Start ``cmd``; send ``sig`` once curve.csv has ``rows`` data rows; its exit code."""
+def kill_when(cmd, curve: Path, rows: int, sig, also: Callable[[], bool] | None = None) -> int:
+    """Start ``cmd``; send ``sig`` once curve.csv has ``rows`` data rows (and ``also()`` holds,
+    when given); its exit code."""
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     p = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     t0 = time.monotonic()
     while p.poll() is None and time.monotonic() - t0 < 120:
-        if curve.exists() and curve.read_text().count("\n") >= rows + 3:   # doc, header, 0
+        if (curve.exists() and curve.read_text().count("\n") >= rows + 3    # doc, header, 0
+                and (also is None or also())):
             p.send_signal(sig)
             break
         time.sleep(0.002)

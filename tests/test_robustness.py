@@ -324,10 +324,19 @@ def test_a_curve_cut_mid_row_reads_up_to_the_last_whole_step(tmp_path):
     assert (c["axial_stress"] == whole["axial_stress"][:-1]).all()
 
 
-def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int):
+def _ended(summary: Path) -> bool:
+    try:
+        return json.loads(summary.read_text()).get("status") not in (None, "running")
+    except (OSError, ValueError):       # not written yet, or caught mid-write
+        return False
+
+
+def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int,
+                       ended: str | None = None):
     """A two-process IMPL-EX compression study of ``families`` (name: extra case text) and
-    ``seeds``, sent SIGTERM once family a's seed 1 has ``rows`` curve rows: (study file,
-    output directory, exit code)."""
+    ``seeds``, sent SIGTERM once family a's seed 1 has ``rows`` curve rows (and family
+    ``ended``'s seed 1 has ended, when given): (study file, output directory, exit
+    code)."""
     base = IMPLEX.split("[loading]")[0]
     for name, extra in families.items():
         (tmp_path / f"fam_{name}.toml").write_text(base + extra)
@@ -337,8 +346,10 @@ def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int
                      '[overrides.solver]\nscheme = "implex"\ncontrol = "indirect"\n'
                      .replace("'", '"'))
     out = tmp_path / "o"
+    done = None if ended is None else out / ended / "seed_1" / "summary.json"
     code = kill_when(LDPM + ["study", str(study), "-o", str(out), "-q"],
-                      out / "a" / "seed_1" / "curve.csv", rows, signal.SIGTERM)
+                      out / "a" / "seed_1" / "curve.csv", rows, signal.SIGTERM,
+                      also=None if done is None else lambda: _ended(done))
     return study, out, code
 
 
@@ -363,9 +374,10 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     was once killed by its own watcher while waiting for a task, holding the pool's queue
     lock, and the study's Pool.terminate then hung for ever)."""
     _, out, code = _interrupted_study(
-        tmp_path, {"a": "", "b": "[solver]\nmax_steps = 1\n"}, "[1]", 120)
+        tmp_path, {"a": "", "b": "[solver]\nmax_steps = 1\n"}, "[1]", 120, ended="b")
     assert code == 4
-    # b had finished before the signal (its worker idle), a was stopped in its run
+    # b had ended at its step cap before the signal (its worker idle; the test waits for
+    # it: while every worker but the first was deaf to its stop, b ran on through it)
     assert _strict_json(out / "b" / "seed_1" / "summary.json")["steps"] == 1
     assert _strict_json(out / "a" / "seed_1" / "summary.json")["status"] == "interrupted"
 
