@@ -331,6 +331,14 @@ def _ended(summary: Path) -> bool:
         return False
 
 
+def _stopped(d: Path) -> bool:
+    """The run in ``d`` stopped with a checkpoint, or (a busy machine: its stop took longer
+    than the engine's grace, e.g. flushing ParaView frames; seen with three test processes
+    on two cores) was killed after its last checkpoint."""
+    status = _strict_json(d / "summary.json")["status"]
+    return status == "interrupted" or (status == "running" and (d / "checkpoint.pkl").exists())
+
+
 def _interrupted_study(tmp_path, families: dict[str, str], seeds: str, rows: int,
                        ended: str | None = None):
     """A two-process IMPL-EX compression study of ``families`` (name: extra case text) and
@@ -358,11 +366,7 @@ def test_an_interrupted_study_stops_its_specimens_and_resumes_them(tmp_path, cap
     assert code == 4
     for seed in (1, 2):
         d = out / "a" / f"seed_{seed}"
-        s = _strict_json(d / "summary.json")
-        # stopped with a checkpoint, or (a busy machine: its stop took longer than the
-        # engine's grace, e.g. flushing ParaView frames) killed after its last checkpoint
-        assert s["status"] in ("interrupted", "finished") or (
-            s["status"] == "running" and (d / "checkpoint.pkl").exists()), s["status"]
+        assert _stopped(d) or _strict_json(d / "summary.json")["status"] == "finished"
     assert main(["study", str(study), "-o", str(out), "-q"]) == 0
     s = _strict_json(out / "a" / "seed_1" / "summary.json")
     assert s["status"] == "finished" and s["resumed_from_step"] >= 40
@@ -379,7 +383,7 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     # b had ended at its step cap before the signal (its worker idle; the test waits for
     # it: while every worker but the first was deaf to its stop, b ran on through it)
     assert _strict_json(out / "b" / "seed_1" / "summary.json")["steps"] == 1
-    assert _strict_json(out / "a" / "seed_1" / "summary.json")["status"] == "interrupted"
+    assert _stopped(out / "a" / "seed_1")
 
 
 def test_resuming_a_stopped_run_with_nothing_left_keeps_its_outputs(tmp_path):
