@@ -15,6 +15,8 @@ from engine_jobs import blocked_stop_signals, stop_turned_into_an_error
 
 from ldpm_implicit.study_engine import WorkerDied, run_jobs
 
+pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="POSIX signals")
+
 ROOT = Path(__file__).resolve().parents[1]
 
 IN_EXEC = """
@@ -60,11 +62,11 @@ def test_a_stop_inside_an_exec_ends_python_m_with_the_exit_code_not_sigint(tmp_p
     assert r.returncode == 4, (r.returncode, r.stderr)
 
 
-def test_a_stop_a_callback_swallowed_is_taken_again_within_a_second(tmp_path):
+def test_a_stop_a_callback_swallowed_is_taken_again_not_lost(tmp_path):
     t0 = time.monotonic()
     r = _as_module(tmp_path, IN_A_CALLBACK)
     assert r.returncode == 4, (r.returncode, r.stderr)
-    assert time.monotonic() - t0 < 8.0              # not after the 10 s sleep
+    assert time.monotonic() - t0 < 5.0     # Python's start and 50 ms, not the 10 s sleep
     assert "Exception ignored" not in r.stderr, r.stderr
 
 
@@ -80,6 +82,3 @@ def test_every_worker_takes_its_stop_not_only_the_first():
     run_jobs(blocked_stop_signals, [1, 2, 3], 3, got.__setitem__)
     assert got == {1: [], 2: [], 3: []}     # workers started while the engine blocks them
 
-
-if sys.platform != "linux":        # pragma: no cover
-    pytest.skip("POSIX signals and Linux process groups", allow_module_level=True)
