@@ -328,6 +328,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 
 _signals_taken: list[int] = []
+_stop_again = threading.Event()      # a stop swallowed where it was raised: raise the next
 
 
 def _stop(signum, frame):
@@ -339,7 +340,8 @@ def _stop(signum, frame):
     and end the process with a traceback instead of exit 4; so a second Ctrl-C does not cut
     a study's grace for its workers (study_engine.GRACE_S) short."""
     _signals_taken.append(signum)
-    if len(_signals_taken) == 1:
+    if len(_signals_taken) == 1 or _stop_again.is_set():
+        _stop_again.clear()
         raise StopSignal
 
 
@@ -353,9 +355,9 @@ def _stop_swallowed(hook):
         if not isinstance(unraisable.exc_value, StopSignal):
             hook(unraisable)
             return
-        signum = _signals_taken[0]
-        _signals_taken.clear()
-        _thread.start_new_thread(_send_later, (threading.main_thread().ident, signum))
+        _stop_again.set()
+        _thread.start_new_thread(_send_later,
+                                 (threading.main_thread().ident, _signals_taken[0]))
     return again
 
 
@@ -370,6 +372,7 @@ def main(argv: list[str] | None = None, exiting: bool = False) -> int:
     singleton launcher forwards the batch system's SIGTERM as a second signal)."""
     main_thread = threading.current_thread() is threading.main_thread()
     _signals_taken.clear()
+    _stop_again.clear()
     previous = ({s: signal.signal(s, _stop) for s in (signal.SIGINT, signal.SIGTERM)}
                 if main_thread else {})
     show, unraisable = warnings.showwarning, sys.unraisablehook

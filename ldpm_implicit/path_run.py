@@ -293,79 +293,78 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     # a stop from the moment the summary says running is taken at the next step boundary
     # (with a checkpoint), also while the recorder sets up (seconds on a busy machine)
     signals = _Signals().__enter__()
+    # and noted, not raised, until the outputs are written: a stop raised in them once
+    # left a run that had finished with neither its summary nor its checkpoint
     try:
-        recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head,
-                             growth)
-    except BaseException:
-        signals.__exit__()
-        raise
-    if growth is not None and resume is not None:    # a growth at once redoes from there
-        recorder.previous = _snapshot(resume["loop"])
-    checkpoints = _Checkpoints(rd, recorder, checkpoint_every, signals, system.assembler.size)
-    status, error, res = "finished", None, None
-    try:
-        loop = resume["loop"] if resume else None
-        while True:
-            try:
-                res = follow_path(problem, sc.path, sc.scheme_settings(),
-                                  on_step=recorder.on_step,
-                                  on_checkpoint=checkpoints.on_checkpoint, resume=loop)
-                break
-            except Grow as exc:      # the zone widens; the step is redone on it
-                old = problem
-                problem, lattice, meso, loop = growth.grow(
-                    exc, problem, lattice, lambda lat: path_problem(case, lat),
-                    sc.scheme_settings().iteration, t0)
-                old.system.destroy()
-                system = problem.system
-                recorder.rebase(problem, lattice, loop)
-                # a stop before the redone step's end checkpoints the state it starts from,
-                # on the lattice its growths say (the old loop's lists have moved on since)
-                checkpoints.last.pop("loop", None)
-                if loop is not None:
-                    checkpoints.last["loop"] = loop
-                recorder.book["zone_growth"] = [dict(e) for e in growth.events]
-    except Interrupted as exc:
-        status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
-    except (OptionsError, CaseError) as exc:     # the user's input: said, not a result
-        if writes:
-            recorder.curve.close()
-            rd.write_summary({**head, "status": "failed", "complete": False,
-                              "stop_reason": f"input error: {exc}"})
+        recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head, growth)
+        if growth is not None and resume is not None:    # a growth at once redoes from there
+            recorder.previous = _snapshot(resume["loop"])
+        checkpoints = _Checkpoints(rd, recorder, checkpoint_every, signals, system.assembler.size)
+        status, error, res = "finished", None, None
+        try:
+            loop = resume["loop"] if resume else None
+            while True:
+                try:
+                    res = follow_path(problem, sc.path, sc.scheme_settings(),
+                                      on_step=recorder.on_step,
+                                      on_checkpoint=checkpoints.on_checkpoint, resume=loop)
+                    break
+                except Grow as exc:      # the zone widens; the step is redone on it
+                    old = problem
+                    problem, lattice, meso, loop = growth.grow(
+                        exc, problem, lattice, lambda lat: path_problem(case, lat),
+                        sc.scheme_settings().iteration, t0)
+                    old.system.destroy()
+                    system = problem.system
+                    recorder.rebase(problem, lattice, loop)
+                    # a stop before the redone step's end checkpoints the state it starts from,
+                    # on the lattice its growths say (the old loop's lists have moved on since)
+                    checkpoints.last.pop("loop", None)
+                    if loop is not None:
+                        checkpoints.last["loop"] = loop
+                    recorder.book["zone_growth"] = [dict(e) for e in growth.events]
+        except Interrupted as exc:
+            status, error = "interrupted", f"interrupted by {exc} (resumable: --resume)"
+        except (OptionsError, CaseError) as exc:     # the user's input: said, not a result
+            if writes:
+                recorder.curve.close()
+                rd.write_summary({**head, "status": "failed", "complete": False,
+                                  "stop_reason": f"input error: {exc}"})
+            system.destroy()
+            raise
+        except SolverError as exc:
+            status, error = "failed", f"solver error: {exc}"
+        finally:
+            recorder.bar.close()
+            recorder.frames.close()
+        rows = recorder.curve.rows if writes else []
+        if growth is not None:        # the run's lattice is the last zone's
+            head.update({"n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
+                         "n_dofs": int(system.assembler.n_free),
+                         "zone": {**head["zone"], **growth.report(),
+                                  "final_n_cells": int(meso.n)}})
+        summary = _summary(head, status, error, res, rows, system, time.perf_counter() - t0)
+        if writes and status == "interrupted":
+            # said before the figures (seconds on a busy machine): a study that kills a worker
+            # slower than its grace still finds the run marked interrupted, its checkpoint saved
+            rd.write_summary(summary)
+        drawn = recorder.drawn()
         system.destroy()
-        raise
-    except SolverError as exc:
-        status, error = "failed", f"solver error: {exc}"
+        if not writes:
+            return summary, rows
+        recorder.curve.close()
+        finish_outputs(rd, drawn, meso, lattice, rows, summary, case)
+        if growth is not None and growth.events:      # the zone as it grew
+            from .io.plots import save_zone
+
+            save_zone(rd.path / "zone.png", growth.first, lattice, meso, case.specimen, case.name,
+                      tuple(growth.events))
+        if summary["status"] == "finished":
+            rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
+                                "loop_step": summary["steps"], "book": {}})
+        else:
+            checkpoints.save_stop()
+        rd.write_summary(summary)
+        return summary, rows
     finally:
         signals.__exit__()
-        recorder.bar.close()
-        recorder.frames.close()
-    rows = recorder.curve.rows if writes else []
-    if growth is not None:        # the run's lattice is the last zone's
-        head.update({"n_particles": lattice.n_cells, "n_facets": lattice.n_facets,
-                     "n_dofs": int(system.assembler.n_free),
-                     "zone": {**head["zone"], **growth.report(),
-                              "final_n_cells": int(meso.n)}})
-    summary = _summary(head, status, error, res, rows, system, time.perf_counter() - t0)
-    if writes and status == "interrupted":
-        # said before the figures (seconds on a busy machine): a study that kills a worker
-        # slower than its grace still finds the run marked interrupted, its checkpoint saved
-        rd.write_summary(summary)
-    drawn = recorder.drawn()
-    system.destroy()
-    if not writes:
-        return summary, rows
-    recorder.curve.close()
-    finish_outputs(rd, drawn, meso, lattice, rows, summary, case)
-    if growth is not None and growth.events:      # the zone as it grew
-        from .io.plots import save_zone
-
-        save_zone(rd.path / "zone.png", growth.first, lattice, meso, case.specimen, case.name,
-                  tuple(growth.events))
-    if summary["status"] == "finished":
-        rd.save_checkpoint({"status": "finished", "summary": summary, "rows": rows,
-                            "loop_step": summary["steps"], "book": {}})
-    else:
-        checkpoints.save_stop()
-    rd.write_summary(summary)
-    return summary, rows

@@ -377,8 +377,10 @@ def test_a_study_interrupted_with_an_idle_worker_stops(tmp_path):
     another: the study stops the other specimen with a checkpoint and exits (its idle worker
     was once killed by its own watcher while waiting for a task, holding the pool's queue
     lock, and the study's Pool.terminate then hung for ever)."""
+    # a runs on past 20 % post-peak: waiting for b, the signal once came after a's end
     _, out, code = _interrupted_study(
-        tmp_path, {"a": "", "b": "[solver]\nmax_steps = 1\n"}, "[1]", 120, ended="b")
+        tmp_path, {"a": "[solver]\nstop_post_peak = 0.0\n", "b": "[solver]\nmax_steps = 1\n"},
+        "[1]", 120, ended="b")
     assert code == 4
     # b had ended at its step cap before the signal (its worker idle; the test waits for
     # it: while every worker but the first was deaf to its stop, b ran on through it)

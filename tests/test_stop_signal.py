@@ -5,6 +5,8 @@ weakref's callback, a job); the group signal at random moments is test_study_eng
 
 from __future__ import annotations
 
+import json
+import os
 import subprocess
 import sys
 import time
@@ -12,6 +14,7 @@ from pathlib import Path
 
 import pytest
 from engine_jobs import blocked_stop_signals, stop_turned_into_an_error
+from support import SMALL_TOML
 
 from ldpm_implicit.study_engine import WorkerDied, run_jobs
 
@@ -48,11 +51,24 @@ except KeyboardInterrupt:
 """
 
 
+IN_THE_OUTPUTS = """
+import os, signal, sys
+from ldpm_implicit import path_run
+from ldpm_implicit.cli import main
+written = path_run.finish_outputs
+def stopped_midway(*args):
+    os.kill(os.getpid(), signal.SIGTERM)       # the run's steps are done; its files are not
+    written(*args)
+path_run.finish_outputs = stopped_midway
+sys.exit(main(["run", "case.toml", "-o", "out", "-q"], exiting=True))
+"""
+
+
 def _as_module(tmp_path: Path, text: str) -> subprocess.CompletedProcess:
     """``python -m`` (as the tests' and a batch script's ``python -m ldpm_implicit.cli``):
     the way of starting Python whose exit a plain KeyboardInterrupt in an exec overrides."""
     (tmp_path / "landing.py").write_text(text)
-    env = {"PYTHONPATH": str(ROOT), "PATH": "/usr/bin:/bin"}
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     return subprocess.run([sys.executable, "-m", "landing"], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=60)
 
@@ -68,6 +84,17 @@ def test_a_stop_a_callback_swallowed_is_taken_again_not_lost(tmp_path):
     assert r.returncode == 4, (r.returncode, r.stderr)
     assert time.monotonic() - t0 < 5.0     # Python's start and 50 ms, not the 10 s sleep
     assert "Exception ignored" not in r.stderr, r.stderr
+
+
+def test_a_stop_while_a_finished_run_writes_its_outputs_leaves_them_whole(tmp_path):
+    (tmp_path / "case.toml").write_text(SMALL_TOML + '[solver]\nscheme = "implex"\n'
+                                        'control = "indirect"\n')
+    r = _as_module(tmp_path, IN_THE_OUTPUTS)
+    assert r.returncode == 0, (r.returncode, r.stderr[-2000:])
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["status"] == "finished"
+    assert (tmp_path / "out" / "checkpoint.pkl").exists()
+    assert (tmp_path / "out" / "curve.png").exists()
 
 
 def test_a_worker_whose_job_turns_the_stop_into_an_error_ends_without_traceback(capfd):
