@@ -23,6 +23,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from multiprocessing import resource_tracker
 from multiprocessing.connection import Connection, wait
 
 from .errors import StopSignal
@@ -112,7 +113,11 @@ def _start(ctx, fn: Callable) -> _Worker:
     # is taken when unblocked; one already pending is discarded by SIG_IGN, so it is noted
     # first and raised again. The mask survives the spawn too: the worker unblocks them
     # once its handlers are in place (it did not, and every worker but the first of a study
-    # ran deaf to its stop: killed after GRACE_S, without its checkpoint).
+    # ran deaf to its stop: killed after GRACE_S, without its checkpoint; the first escaped
+    # only by the resource tracker's unblocking, which lost a stop in that window instead).
+    # Started now if it is not yet: it unblocks SIGINT and SIGTERM when it starts (3.11),
+    # which in the ignored window below would discard a stop (a study's first worker)
+    resource_tracker.ensure_running()
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     pending = signal.sigpending() & set(STOP_SIGNALS)
     handlers = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}

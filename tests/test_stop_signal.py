@@ -64,11 +64,27 @@ sys.exit(main(["run", "case.toml", "-o", "out", "-q"], exiting=True))
 """
 
 
+FIRST_START = """
+import signal, sys
+from multiprocessing.context import SpawnProcess
+from ldpm_implicit.study_engine import run_jobs
+from engine_jobs import blocked_stop_signals
+if __name__ == "__main__":
+    masks, real = [], SpawnProcess.start
+    def start(self):           # the parent's mask as the engine's start leaves it
+        real(self)
+        masks.append(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])))
+    SpawnProcess.start = start
+    run_jobs(blocked_stop_signals, [1], 1, lambda job, result: None)
+    print(masks[0])
+"""
+
+
 def _as_module(tmp_path: Path, text: str) -> subprocess.CompletedProcess:
     """``python -m`` (as the tests' and a batch script's ``python -m ldpm_implicit.cli``):
     the way of starting Python whose exit a plain KeyboardInterrupt in an exec overrides."""
     (tmp_path / "landing.py").write_text(text)
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    env = {**os.environ, "PYTHONPATH": f"{ROOT}:{ROOT / 'tests'}"}
     return subprocess.run([sys.executable, "-m", "landing"], cwd=tmp_path, env=env,
                           capture_output=True, text=True, timeout=60)
 
@@ -102,6 +118,14 @@ def test_a_worker_whose_job_turns_the_stop_into_an_error_ends_without_traceback(
     run_jobs(stop_turned_into_an_error, [1], 1, got.__setitem__)
     assert isinstance(got[1], WorkerDied)             # no answer: the engine's to report
     assert "Traceback" not in capfd.readouterr().err
+
+
+def test_a_stop_while_the_first_worker_starts_stays_pending_not_discarded(tmp_path):
+    """In a new process (multiprocessing's resource tracker not yet running: it starts with
+    the first worker and unblocked the signals the engine had blocked, while ignored)."""
+    r = _as_module(tmp_path, FIRST_START)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stdout.strip().splitlines()[-1] == "[2, 15]"    # SIGINT, SIGTERM still blocked
 
 
 def test_every_worker_takes_its_stop_not_only_the_first():
