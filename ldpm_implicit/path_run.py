@@ -292,10 +292,9 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
     head = _head(case, lattice, problem, base, resume)
     # a stop from the moment the summary says running is taken at the next step boundary
     # (with a checkpoint), also while the recorder sets up (seconds on a busy machine)
-    signals = _Signals().__enter__()
     # and noted, not raised, until the outputs are written: a stop raised in them once
     # left a run that had finished with neither its summary nor its checkpoint
-    try:
+    with _Signals() as signals:
         recorder = _Recorder(case, problem, lattice, rd, resume, progress, writes, head, growth)
         if growth is not None and resume is not None:    # a growth at once redoes from there
             recorder.previous = _snapshot(resume["loop"])
@@ -366,5 +365,3 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
             checkpoints.save_stop()
         rd.write_summary(summary)
         return summary, rows
-    finally:
-        signals.__exit__()

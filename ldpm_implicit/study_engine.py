@@ -112,11 +112,9 @@ def _start(ctx, fn: Callable) -> _Worker:
     # arriving meanwhile stays pending (Linux keeps a blocked signal even when ignored) and
     # is taken when unblocked; one already pending is discarded by SIG_IGN, so it is noted
     # first and raised again. The mask survives the spawn too: the worker unblocks them
-    # once its handlers are in place (it did not, and every worker but the first of a study
-    # ran deaf to its stop: killed after GRACE_S, without its checkpoint; the first escaped
-    # only by the resource tracker's unblocking, which lost a stop in that window instead).
-    # Started now if it is not yet: it unblocks SIGINT and SIGTERM when it starts (3.11),
-    # which in the ignored window below would discard a stop (a study's first worker)
+    # once its handlers are in place (before, every worker but a study's first ran deaf to
+    # its stop). multiprocessing's resource tracker unblocks them when it starts (3.11), so
+    # it is started before the window, where it would discard a stop (the first worker's).
     resource_tracker.ensure_running()
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
     pending = signal.sigpending() & set(STOP_SIGNALS)
