@@ -183,6 +183,49 @@ def test_newton_converges_quadratically_on_a_hardening_step():
     assert np.all(tail[1:] < 0.2 * tail[:-1])
 
 
+def test_a_stalled_step_ends_once_no_iterate_is_better_and_none_acceptable():
+    """``stall``: on the chain's hardening step with a tolerance no iterate meets, the
+    iterations end 5 after the least residual (round-off is reached in a few) with that
+    same least residual and a reason that says so; with a loose tolerance the least meets,
+    they run to the cap as without ``stall`` (the step is accepted on it)."""
+    from dataclasses import replace
+
+    from ldpm_implicit.solvers.controls import displacement_control
+    from ldpm_implicit.solvers.newton import newton_step
+    from ldpm_implicit.solvers.static import respond
+
+    chain = Chain(4)
+    model = chain.model(P)
+    model = replace(model, load_direction=-model.load_direction)      # compression
+    free = None
+
+    def step(**kw):
+        nonlocal free
+        system = make_system(model)
+        q = np.zeros(model.n_dofs)
+        respond(system, q)
+        free = system.assembler.free
+        target = 1.5 * P.kappa_c0 * P.sigma_c0 / P.E0 * chain.height
+        settings = NewtonSettings(tol_force=1e-200, tol_energy=0.0, line_search=0,
+                                  max_iterations=60, **kw)
+        res = newton_step(system, q, 0.0, model.load_direction,
+                          displacement_control(model.load_direction[free], target), settings,
+                          1.0)
+        system.destroy()
+        return res
+
+    capped = step(tol_force_loose=1e-200)
+    stalled = step(tol_force_loose=1e-200, stall=5)
+    assert not capped.converged and capped.iterations == 60
+    assert not stalled.converged and stalled.iterations < 30
+    least = min(stalled.residuals)
+    assert least == min(capped.residuals)
+    assert stalled.residuals.index(least) + 1 + 5 == stalled.iterations
+    assert "stalled 5 after its least" in stalled.reason
+    loose = step(stall=5)
+    assert loose.converged and loose.loose and loose.iterations == 60
+
+
 def test_linearly_implicit_step_solves_the_damped_linear_problem_at_once():
     """The relaxation's step across a jump of the law is one Newton iteration of the damped
     problem; on an elastic chain from the virgin state that problem is (1 + c) K q = lambda

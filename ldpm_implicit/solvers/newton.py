@@ -7,7 +7,9 @@ Convergence (both must hold):
 The LDPM law has kinks (stick-slip, crack closure): where a correction raises the residual,
 it is halved up to ``line_search`` times (backtracking on ||r||). A step whose iterations still
 stall is accepted at its best iterate if that meets ``tol_force_loose``, and the run counts
-such steps. The step never touches the committed facet state.
+such steps. With ``stall`` > 0 the iterations end, failed, once that many have passed
+without a new least residual while none met ``tol_force_loose`` (a cycling secant iteration
+otherwise runs to its cap). The step never touches the committed facet state.
 """
 
 from __future__ import annotations
@@ -33,6 +35,8 @@ class NewtonSettings:
     tol_force_loose: float = 1e-3
     line_search: int = 4
     softening: str = "implicit"      # or "explicit": tensile history held within the step
+    stall: int = 0                   # > 0: iterations without a new least residual that end
+                                     # the step's (0: run to max_iterations)
 
 
 @dataclass
@@ -79,8 +83,9 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
 
     q, lam, f, res, r = evaluate(Dq, Dl, True)
     residuals: list[float] = []
-    best = None
+    best, best_it = None, 0
     energy0, last_energy = None, 0.0
+    done = settings.max_iterations     # the iterations made (fewer where they stalled)
     for it in range(1, settings.max_iterations + 1):
         rnorm = float(np.max(np.abs(r)))
         residuals.append(rnorm)
@@ -93,7 +98,11 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         if rnorm <= settings.tol_force * scale and (energy_ok or rnorm <= 1e-13 * scale):
             return StepResult(True, q, lam, it, residuals, res.state, f, tangent=res.tangent)
         if best is None or rnorm < best[0]:
-            best = (rnorm, q, lam, res, f, scale)
+            best, best_it = (rnorm, q, lam, res, f, scale), it
+        elif (settings.stall and it - best_it >= settings.stall
+              and best[0] > settings.tol_force_loose * best[5]):
+            done = it      # no iterate acceptable yet, none better for ``stall``: given up
+            break
         try:
             dq_r = solve_free(system, -r)
             if settings.newton != "modified":
@@ -119,11 +128,13 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
     if best is not None and best[0] <= settings.tol_force_loose * best[5]:
         rnorm, q, lam, res, f, _ = best
         _, res = respond(system, q, kind, frozen, viscosity)   # the matrix: the tangent at q
-        return StepResult(True, q, lam, settings.max_iterations, residuals, res.state, f,
+        return StepResult(True, q, lam, done, residuals, res.state, f,
                           tangent=res.tangent, loose=True)
-    return StepResult(False, q0, lam0, settings.max_iterations, residuals,
-                      reason=f"no convergence in {settings.max_iterations} iterations "
-                             f"(residual {residuals[-1]:.2e})")
+    stalled = (f", stalled {done - best_it} after its least {best[0]:.2e} at iteration "
+               f"{best_it}" if done < settings.max_iterations else "")
+    return StepResult(False, q0, lam0, done, residuals,
+                      reason=f"no convergence in {done} iterations (residual "
+                             f"{residuals[-1]:.2e}{stalled})")
 
 
 def linearly_implicit_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,

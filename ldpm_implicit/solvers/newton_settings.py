@@ -45,6 +45,10 @@ class Settings(Checked):
     tol_force_loose: float = setting(1e-3, lo=0.0, hi=0.1,
                                      doc="a stalled step's best iterate is accepted below it")
     line_search: int = setting(4, lo=0, hi=100, doc="halvings of a correction at most")
+    stall_iterations: int = setting(0, lo=0, hi=10**4,
+                                    doc="> 0: a step's iterations fail after this many "
+                                        "without a new least residual, none within "
+                                        "tol_force_loose")
     grow: float = setting(1.5, lo=1.0, hi=10.0, doc="x the step after an easy one")
     easy_iterations: int = setting(6, lo=1, hi=10**4)
     max_growth: float = setting(30.0, lo=1.0, hi=1e6, doc="step <= this x the first")
@@ -74,4 +78,4 @@ class Settings(Checked):
         """The iterations' settings (newton.newton_step)."""
         return NewtonSettings(self.method, self.max_iterations, self.tol_force,
                               self.tol_energy, self.tol_force_loose, self.line_search,
-                              self.softening)
+                              self.softening, self.stall_iterations)
