@@ -196,6 +196,7 @@ class NewtonScheme(PeakMixin):
                 and self.viscosity == 0):
             # the same step again with secant iterations: slower, but they do not cycle
             self.iterations += result.iterations
+            self.factorizations += result.iterations       # the failed ones factored too
             asm.tangent(self.predictor_D)
             result = newton_step(system, q, lam, f_hat, constraint, self.fallback,
                                  force_scale=scale)
