@@ -7,8 +7,8 @@ how far each is from symmetric (||A - A^T||_inf / ||A||_inf: a Cholesky needs 0)
 factor package and ordering present factors those matrices in turn, the first one's symbolic
 factorization kept as a run keeps it, two solves each (a step's), in ``--rounds`` rounds
 (packages alternating), the median and least ms a matrix. PETSc's own count of the run's
-factorizations (symbolic and numeric) and of their flops: run with
-``PETSC_OPTIONS="-log_view :FILE"``.
+factorizations (symbolic and numeric) and of their flops: ``--rounds 0`` (the run alone)
+with ``PETSC_OPTIONS="-log_view :FILE"``.
 Run: .venv/bin/python benchmarks/bench_factor_orderings.py [--rounds 5] [--every 25]
 """
 
@@ -106,6 +106,8 @@ def main() -> None:
           f"{int(mats[0].getInfo()['nz_used'])} nonzeros); ||A - A^T|| / ||A||: "
           f"{int((asym < 1e-12).sum())} within 1e-12, median {np.median(asym):.3f}, "
           f"max {asym.max():.3f}")
+    if args.rounds < 1:
+        return
     present = {"petsc", "klu", "superlu", *linear.factor_packages()}
     from petsc4py import PETSc
 
