@@ -9,7 +9,9 @@ column differs), the largest change of a peak and of a beam's work of fracture, 
 steps and the runs that did not finish. A beam whose control jumped over its softening is
 run again under CMOD (``calibration.traced_run``), as ``ldpm calibrate`` and
 cases/validation.py run it.
-Run: .venv/bin/python benchmarks/bench_newton_stall.py OUT [W ...]   (default W: 10 20 40)
+``--full``: the validation's beams instead (cases/validation.py, section 1: D = 40, 93, 215 mm,
+4-10 mm aggregates, seed 1, Table 1's facets).
+Run: .venv/bin/python benchmarks/bench_newton_stall.py OUT [--full] [W ...]   (default W: 10 20 40)
 """
 
 from __future__ import annotations
@@ -32,10 +34,10 @@ ROUNDS = ({"material.l_t": 100.0},
            "material.r_st": 1.5312797260644762})
 
 
-def scenes():
+def scenes(full: bool = False):
     """(name, case_of(extra) -> Case) of every scene the benchmark runs."""
     out = []
-    for k, over in enumerate(ROUNDS, 1):
+    for k, over in enumerate(() if full else ROUNDS, 1):
         for name in ("tension", "beam"):
             out.append((f"calibration {name} round {k}",
                         lambda extra, name=name, over=over: Case.load(CAL / f"{name}.toml",
@@ -44,8 +46,8 @@ def scenes():
                                                   ROOT / "cases" / "size_effect.py")
     se = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(se)
-    for depth in (20.0, 40.0, 80.0):
-        data = se.beam(depth, se.QUICK, 1)
+    for depth in (40.0, 93.0, 215.0) if full else (20.0, 40.0, 80.0):
+        data = se.beam(depth, se.FULL if full else se.QUICK, 1)
         out.append((f"size-effect beam D = {depth:g}",
                     lambda extra, data=data: Case.from_dict(data, extra, name=data["name"])))
     return out
@@ -60,10 +62,11 @@ def _rows(folder: Path) -> list[list[str]]:
 
 def main() -> None:
     out = Path(sys.argv[1])
-    windows = [int(w) for w in sys.argv[2:]] or [10, 20, 40]
+    full = "--full" in sys.argv[2:]
+    windows = [int(w) for w in sys.argv[2:] if w != "--full"] or [10, 20, 40]
     results = {}
     for w in [0, *windows]:
-        for name, case_of in scenes():
+        for name, case_of in scenes(full):
             folder = out / f"W{w}" / name.replace(" ", "_").replace("=", "")
             s, where = traced_run(lambda extra, case_of=case_of, w=w: case_of(
                 {**extra, "solver.newton.stall_iterations": w}), folder, resume=True)
@@ -71,7 +74,7 @@ def main() -> None:
     print("| W | factorizations | runs' wall (s) | runs on another path | largest peak change "
           "| largest work-of-fracture change | loose steps | not finished |")
     print("|---|---|---|---|---|---|---|---|")
-    names = [n for n, _ in scenes()]
+    names = [n for n, _ in scenes(full)]
     for w in [0, *windows]:
         fac = sum(results[w, n][0]["factorizations"] for n in names)
         wall = sum(results[w, n][0]["wall_time_s"] for n in names)
