@@ -35,8 +35,8 @@ class NewtonSettings:
     tol_force_loose: float = 1e-3
     line_search: int = 4
     softening: str = "implicit"      # or "explicit": tensile history held within the step
-    stall: int = 0                   # > 0: iterations without a new least residual that end
-                                     # the step's (0: run to max_iterations)
+    stall: int = 0                   # > 0: this many iterations without a new least
+                                     # residual, none within tol_force_loose, fail the step
 
 
 @dataclass
