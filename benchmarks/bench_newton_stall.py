@@ -64,9 +64,9 @@ def main() -> None:
     out = Path(sys.argv[1])
     full = "--full" in sys.argv[2:]
     windows = [int(w) for w in sys.argv[2:] if w != "--full"] or [10, 20, 40]
-    results = {}
+    runs, results = scenes(full), {}
     for w in [0, *windows]:
-        for name, case_of in scenes(full):
+        for name, case_of in runs:
             folder = out / f"W{w}" / name.replace(" ", "_").replace("=", "")
             s, where = traced_run(lambda extra, case_of=case_of, w=w: case_of(
                 {**extra, "solver.newton.stall_iterations": w}), folder, resume=True)
@@ -74,11 +74,11 @@ def main() -> None:
     print("| W | factorizations | runs' wall (s) | runs on another path | largest peak change "
           "| largest work-of-fracture change | loose steps | not finished |")
     print("|---|---|---|---|---|---|---|---|")
-    names = [n for n, _ in scenes(full)]
+    names = [n for n, _ in runs]
     for w in [0, *windows]:
         fac = sum(results[w, n][0]["factorizations"] for n in names)
         wall = sum(results[w, n][0]["wall_time_s"] for n in names)
-        other = dpeak = dwork = 0.0
+        other, dpeak, dwork = 0, 0.0, 0.0
         for n in names:
             s, where = results[w, n]
             s0, where0 = results[0, n]
@@ -89,7 +89,7 @@ def main() -> None:
                 dwork = max(dwork, abs(s["work_of_fracture"] / s0["work_of_fracture"] - 1))
         loose = sum(results[w, n][0].get("loose_steps") or 0 for n in names)
         unfinished = sum(results[w, n][0]["status"] != "finished" for n in names)
-        print(f"| {w} | {fac} | {wall:.1f} | {other:.0f} of {len(names)} | {dpeak:.2e} | "
+        print(f"| {w} | {fac} | {wall:.1f} | {other} of {len(names)} | {dpeak:.2e} | "
               f"{dwork:.2e} | {loose} | {unfinished} |")
 
 

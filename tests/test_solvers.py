@@ -197,10 +197,8 @@ def test_a_stalled_step_ends_once_no_iterate_is_better_and_none_acceptable():
     chain = Chain(4)
     model = chain.model(P)
     model = replace(model, load_direction=-model.load_direction)      # compression
-    free = None
 
     def step(**kw):
-        nonlocal free
         system = make_system(model)
         q = np.zeros(model.n_dofs)
         respond(system, q)

@@ -85,7 +85,6 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
     residuals: list[float] = []
     best, best_it = None, 0
     energy0, last_energy = None, 0.0
-    done = settings.max_iterations     # the iterations made (fewer where they stalled)
     for it in range(1, settings.max_iterations + 1):
         rnorm = float(np.max(np.abs(r)))
         residuals.append(rnorm)
@@ -101,8 +100,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
             best, best_it = (rnorm, q, lam, res, f, scale), it
         elif (settings.stall and it - best_it >= settings.stall
               and best[0] > settings.tol_force_loose * best[5]):
-            done = it      # no iterate acceptable yet, none better for ``stall``: given up
-            break
+            break          # no iterate acceptable yet, none better for ``stall``: given up
         try:
             dq_r = solve_free(system, -r)
             if settings.newton != "modified":
@@ -125,6 +123,7 @@ def newton_step(system: System, q0: np.ndarray, lam0: float, f_hat: np.ndarray,
         Dq, Dl = Dq + s * dq, Dl + s * dl
         reassemble = settings.newton != "modified"
         q, lam, f, res, r = evaluate(Dq, Dl, reassemble)
+    done = len(residuals)              # the iterations made (fewer where they stalled)
     if best is not None and best[0] <= settings.tol_force_loose * best[5]:
         rnorm, q, lam, res, f, _ = best
         _, res = respond(system, q, kind, frozen, viscosity)   # the matrix: the tangent at q
