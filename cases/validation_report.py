@@ -11,6 +11,18 @@ from size_effect import save_size_axes, size_effect_law
 from validation import HOOVER
 
 
+def _fit_controls(cal: dict) -> dict:
+    """How many of the fit's rounds took their values from a run under each control: the
+    scene's own, or the fallbacks ``calibration.traced_run`` tried (folder suffixes)."""
+    out: dict = {}
+    for r in {r["folder"]: r for r in cal["runs"]}.values():
+        name = r["folder"].rsplit("/", 1)[-1]
+        control = next((c for c in ("dissipation", "cmod") if name.endswith("_" + c)),
+                       "the scene's")
+        out[control] = out.get(control, 0) + 1
+    return out
+
+
 def _sel(D, sigma):
     return size_effect_law(np.asarray(D, dtype=float), np.asarray(sigma, dtype=float))
 
@@ -127,7 +139,9 @@ def write_report(res: dict, out: Path, docs: Path, commit: str) -> None:
     params = ", ".join(f"{k} = {v:.4g}" for k, v in cal["parameters"].items())
     L += ["", f"**Calibration** (`ldpm calibrate`, on the D = 93 mm beam of seed 1, targets "
           f"σ_N and work of fracture): {params} in {cal['rounds']} rounds "
-          f"({cal['runs_total']} runs), met to "
+          f"({cal['runs_total']} runs; the runs each round's values came from: "
+          + ", ".join(f"{k} {v}" for k, v in _fit_controls(cal).items())
+          + "), met to "
           f"{max(abs(t['error']) for t in cal['targets'].values()):.1%}. Bažant's law "
           "σ_N = B f_t (1 + D/D₀)^(−1/2) fitted to the means: Table 1 "
           f"B f_t = {bft_1:.2f} MPa, D₀ = {d0_1:.3g} mm; calibrated B f_t = {bft_c:.2f} MPa, "

@@ -30,7 +30,8 @@ after every round: a round runs each target's scene once with the current parame
 fit stops when every target is met to ``tolerance`` (its last round is a run of the written
 material.toml). Each step is limited to a factor of 2 per parameter. A bending run whose
 control jumped over the softening (summary.json ``work_of_fracture_traced`` false) is run
-again under CMOD control; one that fails again ends the fit with a one-line error.
+again under CMOD control, and one that fails or jumps there too under the exact dissipation
+control; one that none of them traces ends the fit with a one-line error.
 """
 
 from __future__ import annotations
@@ -66,6 +67,10 @@ SCALING = {("fracture_energy", "sigma_t"): 1.0, ("fracture_energy", "l_t"): 0.6,
 # dissipation control traced some of them, but crawled on others: 120 iterations a step at
 # 1e-6 mm for minutes; Newton under CMOD fails fast when it stalls)
 FALLBACKS = ("cmod",)
+# a fit needs every round's value, so there the exact dissipation follows a CMOD run that
+# failed too (cases/validation.py's D = 93 mm fit at sigma_t 4.336, l_t 263.4: CMOD fails at
+# step 28-31 with either stall window, the exact dissipation traces it in 55 s)
+CALIBRATE_FALLBACKS = ("cmod", "dissipation")
 MAX_STEP = math.log(2.0)     # a round changes a parameter by at most this factor (log)
 
 
@@ -108,16 +113,18 @@ def read_calibration(path: Path) -> dict:
 
 
 def traced_run(case_of: Callable[[dict], Case], folder: Path, resume: bool = False,
-               overwrite: bool = False) -> tuple[dict, Path]:
+               overwrite: bool = False,
+               fallbacks: tuple[str, ...] = FALLBACKS) -> tuple[dict, Path]:
     """(summary, folder) of the run of ``case_of({})`` in ``folder``; a bending run whose
     control jumped over the softening (``work_of_fracture_traced`` false), or that failed,
-    is run again under each of FALLBACKS in turn (``case_of({"solver.control": c})``, in folder_<c>)
-    until one traces it; the last is returned either way (its summary says which)."""
+    is run again under each of ``fallbacks`` in turn (``case_of({"solver.control": c})``, in
+    folder_<c>) until one traces it; the last is returned either way (its summary says
+    which)."""
     from .api import run
 
     s = run(case_of({}), folder, resume=resume and folder.exists(),
             overwrite=overwrite).summary
-    for control in FALLBACKS:
+    for control in fallbacks:
         if s.get("complete") and s.get("work_of_fracture_traced") is not False:
             break
         folder = folder.with_name(f"{folder.name}_{control}")
@@ -162,7 +169,7 @@ def calibrate(path: str | Path, out: str | Path, progress: bool = True) -> dict:
             else:
                 s, folder = traced_run(lambda extra, source=source, over=over:
                                        Case.load(source, {**over, **extra}), folder,
-                                       overwrite=True)
+                                       overwrite=True, fallbacks=CALIBRATE_FALLBACKS)
                 done[source] = (s, folder)
             value = s.get(TARGETS[n][1])
             if (not s.get("complete") or value is None or not value > 0

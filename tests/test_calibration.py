@@ -32,9 +32,10 @@ def test_calibrate_meets_three_targets_and_its_material_reproduces_them(tmp_path
         assert abs(t["achieved"] / t["target"] - 1) <= 0.03
     assert rep["runs_total"] >= 3 * rep["rounds"]     # (and a rerun under CMOD if one jumped)
     # the beam's stuck tails are given up (Newton's default stall_iterations = 20: 15 402
-    # factorizations over the runs instead of 19 528 with it off, the same fit), and each run's count
-    # is PETSc's to the few solves outside a scheme's steps (the full-Newton iterations of a
-    # step retried with secants were once left out: 3143 against 3883 on round 3's beam)
+    # factorizations over the runs instead of 19 528 with it off, the same fit), and each
+    # run's count is PETSc's to the few solves outside a scheme's steps (the full-Newton
+    # iterations of a step retried with secants were once left out: 3143 against 3883 on
+    # round 3's beam)
     runs = [json.loads(f.read_text()) for f in (tmp_path / "o" / "runs").glob("*/summary.json")]
     assert any("stalled 20 after its least" in m for s in runs for m in s["failures"])
     for s in runs:
@@ -94,3 +95,32 @@ def test_a_case_takes_a_material_file(tmp_path):
     (tmp_path / "t2.toml").write_text(case.read_text() + '\n[material]\nfile = "bad.toml"\n')
     with pytest.raises(CaseError, match="one \\[material\\] table"):
         Case.load(tmp_path / "t2.toml")
+
+
+def test_a_fit_runs_a_jumped_beam_under_cmod_then_the_exact_dissipation(tmp_path, monkeypatch):
+    """traced_run's chain: a run that jumped over its softening, then failed under CMOD, is
+    run under the exact dissipation where a fit asks for it (calibrate's fallbacks), and
+    returned as the CMOD run otherwise; each in its own folder."""
+    from types import SimpleNamespace
+
+    from ldpm_implicit import api, calibration
+
+    outcomes = {"beam": {"complete": True, "work_of_fracture_traced": False},
+                "beam_cmod": {"complete": False, "work_of_fracture_traced": True},
+                "beam_cmod_dissipation": {"complete": True, "work_of_fracture_traced": True}}
+    seen = []
+
+    def fake_run(case, folder, resume=False, overwrite=False):
+        seen.append((folder.name, case))
+        return SimpleNamespace(summary=dict(outcomes[folder.name], control=case))
+
+    monkeypatch.setattr(api, "run", fake_run)
+    control_of = lambda extra: extra.get("solver.control", "scene")  # noqa: E731
+    s, folder = calibration.traced_run(control_of, tmp_path / "beam",
+                                       fallbacks=calibration.CALIBRATE_FALLBACKS)
+    assert (folder.name, s["control"]) == ("beam_cmod_dissipation", "dissipation")
+    assert seen == [("beam", "scene"), ("beam_cmod", "cmod"),
+                    ("beam_cmod_dissipation", "dissipation")]
+    seen.clear()
+    s, folder = calibration.traced_run(control_of, tmp_path / "beam")
+    assert (folder.name, s["complete"]) == ("beam_cmod", False) and len(seen) == 2
