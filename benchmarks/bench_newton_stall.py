@@ -2,7 +2,7 @@
 ``ldpm calibrate``'s example and the quick size-effect beams (docs/solvers.md, "A stalled
 step given up").
 
-Each scene is run at each stall window W (0: off; the default is 20), every run in its own folder
+Each scene is run at each stall window W (0: off, the default), every run in its own folder
 under OUT, and each W compared with W = 0: the factorizations and the runs' own wall time
 summed, how many runs took another path (any row of curve.csv but its ``iterations``
 column differs), the largest change of a peak and of a beam's work of fracture, the loose

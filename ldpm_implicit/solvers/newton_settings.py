@@ -45,7 +45,7 @@ class Settings(Checked):
     tol_force_loose: float = setting(1e-3, lo=0.0, hi=0.1,
                                      doc="a stalled step's best iterate is accepted below it")
     line_search: int = setting(4, lo=0, hi=100, doc="halvings of a correction at most")
-    stall_iterations: int = setting(20, lo=0, hi=10**4,
+    stall_iterations: int = setting(0, lo=0, hi=10**4,
                                     doc="> 0: a step's iterations fail after this many "
                                         "without a new least residual, none within "
                                         "tol_force_loose")
