@@ -26,7 +26,8 @@ import sys
 import time
 from pathlib import Path
 
-from ldpm_implicit import Case, run
+from ldpm_implicit import Case
+from ldpm_implicit.calibration import run_or_reuse
 
 ROOT = Path(__file__).resolve().parents[1]
 # Hoover et al. 2013 as the issue reports them second-hand (not checked against the paper
@@ -44,22 +45,8 @@ def _module(name: str):
 
 
 def _run(data: dict, folder: Path, overrides: dict | None = None) -> dict:
-    return _reused_or_run(Case.from_dict(data, overrides, name=data.get("name", folder.name)),
-                          folder)
-
-
-def _reused_or_run(case: Case, folder: Path) -> dict:
-    """The summary of ``case``'s run in ``folder``: a run of these inputs that failed there is
-    a result and is reused as it is (resumed, it would try again from its last checkpoint
-    and report that attempt: the failed rows of section 5 once came out so, "failed 1 times
-    in a row" with the resumed part's wall time); any other is resumed or run."""
-    path = folder / "summary.json"
-    if path.exists():
-        s = json.loads(path.read_text())
-        if (s.get("status") == "failed"
-                and s.get("inputs", {}).get("run") == case.inputs_hash("run")):
-            return s
-    return run(case, folder, resume=folder.exists()).summary
+    return run_or_reuse(Case.from_dict(data, overrides, name=data.get("name", folder.name)),
+                        folder)
 
 
 def hoover(out: Path) -> dict:
@@ -135,7 +122,7 @@ def compressive_sensitivity(out: Path) -> dict:
     for label, over in (("table1", {}), ("sigma_c0 x 0.5", {"material.sigma_c0": 50.0}),
                         ("r_st x 0.8", {"material.r_st": 1.52})):
         folder = out / label.replace(" ", "_")
-        res[label] = _reused_or_run(Case.load(base, over), folder)["peak_stress"]
+        res[label] = run_or_reuse(Case.load(base, over), folder)["peak_stress"]
     return res
 
 

@@ -120,17 +120,36 @@ def traced_run(case_of: Callable[[dict], Case], folder: Path, resume: bool = Fal
     is run again under each of ``fallbacks`` in turn (``case_of({"solver.control": c})``, in
     folder_<c>) until one traces it; the last is returned either way (its summary says
     which)."""
-    from .api import run
-
-    s = run(case_of({}), folder, resume=resume and folder.exists(),
-            overwrite=overwrite).summary
+    s = run_or_reuse(case_of({}), folder, resume, overwrite)
     for control in fallbacks:
         if s.get("complete") and s.get("work_of_fracture_traced") is not False:
             break
         folder = folder.with_name(f"{folder.name}_{control}")
-        s = run(case_of({"solver.control": control}), folder,
-                resume=resume and folder.exists(), overwrite=overwrite).summary
+        s = run_or_reuse(case_of({"solver.control": control}), folder, resume, overwrite)
     return s, folder
+
+
+def run_or_reuse(case: Case, folder: Path, resume: bool = True,
+                 overwrite: bool = False) -> dict:
+    """The summary of ``case``'s run in ``folder``. With ``resume`` a run of these inputs
+    that failed there is a result and is reused as it is (resumed, it would try again from
+    its last checkpoint and report that attempt: docs/validation.md's failed rows once came
+    out so, "failed 1 times in a row" with the resumed part's wall time); any other is
+    resumed (a finished one restored) or run."""
+    import json
+
+    from .api import run
+
+    path = folder / "summary.json"
+    if resume and path.exists():
+        try:
+            s = json.loads(path.read_text())
+        except (OSError, ValueError):
+            s = None
+        if (isinstance(s, dict) and s.get("status") == "failed"
+                and (s.get("inputs") or {}).get("run") == case.inputs_hash("run")):
+            return s
+    return run(case, folder, resume=resume and folder.exists(), overwrite=overwrite).summary
 
 
 def _bounded(name: str, value: float, target: str) -> float:

@@ -124,3 +124,27 @@ def test_a_fit_runs_a_jumped_beam_under_cmod_then_the_exact_dissipation(tmp_path
     seen.clear()
     s, folder = calibration.traced_run(control_of, tmp_path / "beam")
     assert (folder.name, s["complete"]) == ("beam_cmod", False) and len(seen) == 2
+
+
+def test_a_failed_run_of_the_same_inputs_is_reused_not_retried(tmp_path, monkeypatch):
+    """run_or_reuse with resume: a failed run whose inputs are the case's is its result (the
+    docs scripts' tables do not change on a rerun); another case's failed run, or a resume
+    not asked for, runs."""
+    from types import SimpleNamespace
+
+    from ldpm_implicit import api, calibration
+
+    case = Case.load(EXAMPLE / "tension.toml")
+    calls = []
+    monkeypatch.setattr(api, "run", lambda c, folder, resume=False, overwrite=False: (
+        calls.append((folder.name, resume)) or SimpleNamespace(summary={"status": "ran"})))
+    folder = tmp_path / "t"
+    folder.mkdir()
+    failed = {"status": "failed", "stop_reason": "step 9: failed",
+              "inputs": {"run": case.inputs_hash("run")}}
+    (folder / "summary.json").write_text(json.dumps(failed))
+    assert calibration.run_or_reuse(case, folder) == failed and calls == []
+    assert calibration.run_or_reuse(case, folder, resume=False)["status"] == "ran"
+    other = Case.load(EXAMPLE / "tension.toml", {"material.sigma_t": 3.0})
+    assert calibration.run_or_reuse(other, folder)["status"] == "ran"
+    assert calls == [("t", False), ("t", True)]
