@@ -40,7 +40,17 @@ def test_a_job_whose_worker_always_dies_is_reported_after_one_rerun():
     assert retried == [2] * study_engine.RETRIES
 
 
-def test_a_stop_ends_busy_workers_within_the_grace_and_reports_them(tmp_path):
+@pytest.fixture
+def ctrl_c():
+    """SIGINT raising KeyboardInterrupt in this process, as Python sets it up in a terminal:
+    a suite started in the background (``cmd &`` without job control) inherits SIGINT
+    ignored, and the test's own stop was lost there (DID NOT RAISE, after both 60 s jobs)."""
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, previous)
+
+
+def test_a_stop_ends_busy_workers_within_the_grace_and_reports_them(tmp_path, ctrl_c):
     got, sent = {}, []
     marks = [str(tmp_path / f"m{k}") for k in range(3)]
 
