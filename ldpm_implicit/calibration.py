@@ -36,6 +36,7 @@ control; one that none of them traces ends the fit with a one-line error.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable
 from dataclasses import replace
@@ -136,8 +137,6 @@ def run_or_reuse(case: Case, folder: Path, resume: bool = True,
     its last checkpoint and report that attempt: docs/validation.md's failed rows once came
     out so, "failed 1 times in a row" with the resumed part's wall time); any other is
     resumed (a finished one restored) or run."""
-    import json
-
     from .api import run
 
     path = folder / "summary.json"
