@@ -36,7 +36,6 @@ control; one that none of them traces ends the fit with a one-line error.
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Callable
 from dataclasses import replace
@@ -138,15 +137,11 @@ def run_or_reuse(case: Case, folder: Path, resume: bool = True,
     out so, "failed 1 times in a row" with the resumed part's wall time); any other is
     resumed (a finished one restored) or run."""
     from .api import run
+    from .io.run_dir import cached_summary
 
-    path = folder / "summary.json"
-    if resume and path.exists():
-        try:
-            s = json.loads(path.read_text())
-        except (OSError, ValueError):
-            s = None
-        if (isinstance(s, dict) and s.get("status") == "failed"
-                and (s.get("inputs") or {}).get("run") == case.inputs_hash("run")):
+    if resume:
+        s = cached_summary(folder, "run", case.inputs_hash("run"))
+        if s is not None and s.get("status") == "failed":
             return s
     return run(case, folder, resume=resume and folder.exists(), overwrite=overwrite).summary
 
