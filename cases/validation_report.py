@@ -12,14 +12,11 @@ from validation import HOOVER
 
 
 def _fit_controls(cal: dict) -> dict:
-    """How many of the fit's rounds took their values from a run under each control: the
-    scene's own, or the fallbacks ``calibration.traced_run`` tried (folder suffixes)."""
+    """How many of the fit's runs each control gave its values (the scene's own, or a
+    fallback of ``calibration.traced_run``): one count a run, not a target."""
     out: dict = {}
     for r in {r["folder"]: r for r in cal["runs"]}.values():
-        name = r["folder"].rsplit("/", 1)[-1]
-        control = next((c for c in ("dissipation", "cmod") if name.endswith("_" + c)),
-                       "the scene's")
-        out[control] = out.get(control, 0) + 1
+        out[r["control"]] = out.get(r["control"], 0) + 1
     return out
 
 

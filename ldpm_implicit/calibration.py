@@ -191,7 +191,8 @@ def calibrate(path: str | Path, out: str | Path, progress: bool = True) -> dict:
                                 f"not complete ({s.get('stop_reason')}); see {folder}")
             achieved[n] = float(value)
             runs.append({"round": k, "target": n, "parameters": values, "value": value,
-                         "folder": str(folder.relative_to(out)), "status": s["status"]})
+                         "folder": str(folder.relative_to(out)), "status": s["status"],
+                         "control": s.get("control")})
         errors = {n: achieved[n] / targets[n] - 1.0 for n in names}
         if progress:
             print(f"calibrate round {k}: " + ", ".join(f"{p} = {v:.4g}"

@@ -31,6 +31,8 @@ def test_calibrate_meets_three_targets_and_its_material_reproduces_them(tmp_path
     for t in rep["targets"].values():
         assert abs(t["achieved"] / t["target"] - 1) <= 0.03
     assert rep["runs_total"] >= 3 * rep["rounds"]     # (and a rerun under CMOD if one jumped)
+    assert {r["control"] for r in rep["runs"]} <= {"dissipation_secant", "cmod",
+                                                   "dissipation", "displacement", "indirect"}
     # the beam's stuck tails are given up (the example's stall_iterations = 20: 15 402
     # factorizations over the runs instead of 19 528 with it off, the same fit), and each
     # run's count is PETSc's to the few solves outside a scheme's steps (the full-Newton
