@@ -9,7 +9,8 @@ Writes OUT/size_effect.csv and OUT/size_effect.png; ``main`` returns the fit as 
 (``slope``: d log(sigma_N) / d log(D) between the extreme sizes, negative when larger beams
 are weaker, -1/2 the LEFM limit; ``B_ft`` (MPa) and ``D0`` (mm) of the law). Quick: depths
 20, 40 and 80 mm of 2-4 mm aggregates, one seed; full: Hoover's depths 40, 93 and 215 mm
-with 4-10 mm aggregates (d_max 10 mm, as the experiments'), three seeds.
+with 4-10 mm aggregates (d_max 10 mm, as the experiments'), three seeds. Quick beams write
+their numbers only (no per-run figures or ParaView series); full ones every file.
 """
 
 from __future__ import annotations
@@ -69,6 +70,8 @@ def main(out: str | Path, quick: bool = True) -> dict:
         for seed in seeds:
             folder = out / f"D{D:g}_seed{seed}"    # a rerun resumes (or reuses) it
             data = beam(D, agg, seed)
+            if quick:       # (the same numbers: [output] changes only the files written)
+                data["output"] = {"figures": False, "fields": False}
             # a run whose control jumped over the softening is run again under the exact
             # dissipation control, then under CMOD control (calibration.traced_run)
             s, _ = traced_run(lambda extra, data=data, name=f"beam_D{D:g}_seed{seed}":

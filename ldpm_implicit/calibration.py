@@ -31,7 +31,9 @@ fit stops when every target is met to ``tolerance`` (its last round is a run of 
 material.toml). Each step is limited to a factor of 2 per parameter. A bending run whose
 control jumped over the softening (summary.json ``work_of_fracture_traced`` false) is run
 again under CMOD control, and one that fails or jumps there too under the exact dissipation
-control; one that none of them traces ends the fit with a one-line error.
+control; one that none of them traces ends the fit with a one-line error. The fit's runs
+write their numbers, not their figures and ParaView files (``FIT_OUTPUT``), unless a scene's
+case file has an [output] table of its own.
 """
 
 from __future__ import annotations
@@ -71,6 +73,9 @@ FALLBACKS = ("cmod",)
 # failed too (cases/validation.py's D = 93 mm fit at sigma_t 4.336, l_t 263.4: CMOD fails at
 # step 28-31 with either stall window, the exact dissipation traces it in 55 s)
 CALIBRATE_FALLBACKS = ("cmod", "dissipation")
+# the fit reads its runs' summaries: their figures and ParaView series were a third of the
+# example's time (cases/calibration: 49 s with them, docs/case_file.md "[output]")
+FIT_OUTPUT = {"output.figures": False, "output.fields": False}
 MAX_STEP = math.log(2.0)     # a round changes a parameter by at most this factor (log)
 
 
@@ -175,6 +180,8 @@ def calibrate(path: str | Path, out: str | Path, progress: bool = True) -> dict:
         achieved, done = {}, {}
         for n in names:
             over = {f"material.{p}": v for p, v in values.items()}
+            if "output" not in (cases[n].data or {}):
+                over.update(FIT_OUTPUT)
             folder = out / "runs" / f"round{k}_{n}"
             source = cases[n].source
             if source in done:      # one run measures every target of its scene

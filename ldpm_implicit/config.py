@@ -33,6 +33,7 @@ from .geometry.inputs import (  # noqa: F401 (the case's dataclasses, by their o
     parse_aggregates,
     parse_specimen,
 )
+from .io.output_settings import Output, parse_output
 from .mechanics.params import Material, parse_material
 from .scenes import LoadingCase, scene_for  # noqa: F401
 from .solvers.driver import SCHEMES, check_control, scheme_entry
@@ -88,6 +89,7 @@ class Case:
     loading: Any = None      # the scene's settings ([loading]; scenes/), e.g. LoadingCase
     solver: SolverConfig = field(default_factory=SolverConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    output: Output = field(default_factory=Output)
     source: Path | None = field(default=None, compare=False)
     data: dict | None = field(default=None, compare=False, repr=False)   # the mapping read
 
@@ -111,8 +113,8 @@ class Case:
     def inputs_hash(self, stage: str = "run") -> str:
         """A hash of the inputs that make this stage's outputs: "particles" (seed, specimen,
         aggregates), "lattice" (and the tessellation), "run" (and material, loading,
-        solver; not the wall-time cap, a safety stop). Cached outputs are reused only
-        when it matches."""
+        solver, and [output] where it is not the default; not the wall-time cap, a safety
+        stop). Cached outputs are reused only when it matches."""
         if stage not in HASH_STAGES:
             raise CaseError(f"inputs_hash: stage {stage!r} is not one of "
                             f"{', '.join(HASH_STAGES)}")
@@ -126,6 +128,8 @@ class Case:
             parts.update(material=self.material, loading=self.loading,
                          solver=replace(self.solver, path=replace(
                              self.solver.path, max_wall_time=float("inf"))))
+            if not self.output.default:   # (the files a run writes; default: hashes as before)
+                parts["output"] = self.output
         text = json.dumps(_plain(parts), sort_keys=True, default=str)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -244,9 +248,10 @@ def parse_case(data: dict, default_name: str = "case") -> Case:
         raise CaseError(f"[model] grow = true: the zone grows under [solver] scheme = "
                         f"\"newton\" only (here {solver.scheme!r}); set grow = false for an "
                         "a-priori zone")
+    output = parse_output(root.table("output"))
     root.finish()
     return Case(name, seed, specimen, aggregates, tess, material, loading, solver, model,
-                data=data)
+                output, data=data)
 
 
 def parse_loading(t: Table, root: Table | None = None, specimen: Specimen | None = None):

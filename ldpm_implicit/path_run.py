@@ -77,6 +77,7 @@ class _Recorder:
         from .io.lattice_io import polygon_blocks
 
         self.problem, self.lattice, self.writes = problem, lattice, writes
+        self.fields = writes and case.output.fields     # the ParaView series ([output])
         self.growth, self.previous = growth, None   # a growing zone, the last step's loop
         self.scene = scene_for(case.require_loading().kind)
         self.book = resume["book"] if resume else {
@@ -86,13 +87,14 @@ class _Recorder:
         if writes:
             columns = curve_columns(self.scene.columns)
             rd.write_summary({**head, "status": "running", "complete": False})
-            self.series.mkdir(exist_ok=True)
+            if self.fields:
+                self.series.mkdir(exist_ok=True)
             write_json(rd.path / "curve.json",
                        {"columns": column_docs(self.scene.column_docs, columns)})
             self.curve = CurveWriter(rd.path / "curve.csv",
                                      resume["rows"] if resume else [START_ROW], columns)
         self.bar = Progress(case.name, unit="step", enabled=progress and writes)
-        self.blocks = polygon_blocks(lattice) if writes else None     # the cells, drawn once
+        self.blocks = polygon_blocks(lattice) if self.fields else None   # the cells, drawn once
         self.frames = BackgroundWrites()
 
     def peak(self) -> float:
@@ -134,7 +136,7 @@ class _Recorder:
         if is_peak:
             snap["peak"] = (rec.force, rec.step,
                             fields["crack_opening"] if self.writes else None)
-        if due and self.writes:                   # a time series for ParaView
+        if due and self.fields:                   # a time series for ParaView
             name = f"step_{rec.step:05d}"
             self.frames.submit(write_facet_fields_vtu, self.series / f"{name}_facets.vtu",
                                lattice, {k: np.array(v) for k, v in fields.items()})
@@ -158,7 +160,7 @@ class _Recorder:
             self.book["snap"]["peak"] = (force, step, per_point(np.asarray(opening), match))
         self.book["snap"]["last"] = (None, None)
         self.problem, self.lattice = problem, lattice
-        self.blocks = polygon_blocks(lattice) if self.writes else None
+        self.blocks = polygon_blocks(lattice) if self.fields else None
         self.previous = None if loop is None else _snapshot(loop)
 
     def drawn(self) -> dict:
@@ -353,7 +355,7 @@ def run_nonlinear(case: Case, meso, lattice, rd: RunDir, base: dict, progress: b
             return summary, rows
         recorder.curve.close()
         finish_outputs(rd, drawn, meso, lattice, rows, summary, case)
-        if growth is not None and growth.events:      # the zone as it grew
+        if growth is not None and growth.events and case.output.figures:   # the zone grown
             from .io.plots import save_zone
 
             save_zone(rd.path / "zone.png", growth.first, lattice, meso, case.specimen, case.name,

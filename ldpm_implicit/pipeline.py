@@ -94,8 +94,8 @@ def generation_summary(case: Case, meso, times: dict) -> dict:
 
 def generate(case: Case, out: Path | None = None, progress: bool = False,
              allow_large: bool = False):
-    """The case's mesostructure; with ``out``: particles.csv, mesostructure.png/.vtu and the
-    generation's summary.json there. Returns (meso, summary)."""
+    """The case's mesostructure; with ``out``: particles.csv, mesostructure.png/.vtu (as
+    [output] asks) and the generation's summary.json there. Returns (meso, summary)."""
     from .geometry import generate_mesostructure
     from .io.particles import write_particles
     from .io.plots import save_mesostructure
@@ -108,8 +108,10 @@ def generate(case: Case, out: Path | None = None, progress: bool = False,
     if out is not None:
         t0 = time.perf_counter()
         write_particles(out / "particles.csv", meso)
-        save_mesostructure(out / "mesostructure.png", meso, case.name)
-        write_mesostructure_vtu(out / "mesostructure.vtu", meso)
+        if case.output.figures:
+            save_mesostructure(out / "mesostructure.png", meso, case.name)
+        if case.output.fields:
+            write_mesostructure_vtu(out / "mesostructure.vtu", meso)
         times["output_s"] = time.perf_counter() - t0
         write_json(out / "summary.json", summary)
     return meso, summary
@@ -175,7 +177,8 @@ def zoned_specimen(case: Case, out: Path | None, progress: bool = False,
     if out is not None:
         if whole is None:
             write_particles(out / "zone_particles.csv", meso)
-        save_zone(out / "zone.png", zone, lattice, meso, case.specimen, case.name)
+        if case.output.figures:
+            save_zone(out / "zone.png", zone, lattice, meso, case.specimen, case.name)
     growth = None
     if case.model.grow and whole is not None and case.material.law != "elastic":
         growth = ZoneGrowth(case, whole, zone, lattice.continuum.constants,
@@ -277,7 +280,7 @@ def run_elastic(case: Case, lattice, out: Path) -> dict:
                    "n_particles": lattice.n_cells, "solver": system.solver.description,
                    "blas": blas_library(),
                    "wall_time_s": {"setup_s": t1 - t0, "solve_s": t2 - t1}}
-        if system.assembler.rank == 0:
+        if system.assembler.rank == 0 and case.output.fields:
             write_displacements_vtu(out / "displacements.vtu", lattice, sol["q"])
     finally:
         system.destroy()

@@ -39,6 +39,9 @@ def test_calibrate_meets_three_targets_and_its_material_reproduces_them(tmp_path
     # iterations of a step retried with secants were once left out: 3143 against 3883 on
     # round 3's beam)
     runs = [json.loads(f.read_text()) for f in (tmp_path / "o" / "runs").glob("*/summary.json")]
+    # the fit's runs write their numbers, not figures or ParaView files (FIT_OUTPUT)
+    assert not list((tmp_path / "o" / "runs").glob("*/*.png"))
+    assert not list((tmp_path / "o" / "runs").glob("*/*.vtu"))
     assert any("stalled 20 after its least" in m for s in runs for m in s["failures"])
     for s in runs:
         assert abs(s["lu_factorizations"] - s["factorizations"]) <= 0.02 * s["lu_factorizations"]

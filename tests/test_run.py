@@ -123,6 +123,8 @@ def test_compression_to_post_peak_end_to_end(compression_run):
     ("[loading]\nkind = \"tension\"\ndisplacement = -1.0\n", "[loading] displacement"),
     ("[solver]\ncontrol = \"magic\"\n", "[solver] control"),
     ("[solver]\nstop_post_peak = 1.5\n", "[solver] stop_post_peak"),
+    ("[output]\nfigures = 1\n", "[output] figures"),
+    ("[output]\nvtu = false\n", "[output] vtu"),
 ])
 def test_bad_run_sections(tmp_path, capsys, text, field):
     base = CASE.split("[loading]")[0]
@@ -152,6 +154,28 @@ def test_time_series_and_crack_map(tension_run):
     pts = last.points[last.cells[0].data].mean(axis=1)
     open_x = pts[w > 0.1 * w.max(), 0]
     assert open_x.min() < 0.15 * 30.0 and open_x.max() > 0.85 * 30.0
+
+
+def test_a_run_without_figures_or_fields_has_the_same_numbers(tension_run, tmp_path):
+    """[output] figures = fields = false: no PNG, no ParaView file, the same curve.csv to
+    the byte and the same measures; its own inputs hash (the files a run writes), the
+    default's left as it was."""
+    from ldpm_implicit import Case
+
+    res = run_text(CASE + "[output]\nfigures = false\nfields = false\n", tmp_path)
+    assert res.exit_code == 0
+    out = res.directory
+    assert (out / "curve.csv").read_bytes() == (tension_run / "curve.csv").read_bytes()
+    s, ref = (json.loads((d / "summary.json").read_text()) for d in (out, tension_run))
+    for key in ("peak_stress", "energy_residual", "steps", "energy_to_20pct_post_peak"):
+        assert s[key] == ref[key]
+    written = {p.name for p in out.iterdir()}
+    assert not {n for n in written if n.endswith((".png", ".vtu", ".pvd"))}
+    assert "series" not in written and {"cracks.npz", "particles.csv"} <= written
+    assert s["inputs"]["run"] != ref["inputs"]["run"]
+    assert s["inputs"]["lattice"] == ref["inputs"]["lattice"]
+    (tmp_path / "d.toml").write_text(CASE + "[output]\nfigures = true\n")
+    assert Case.load(tmp_path / "d.toml").inputs_hash() == ref["inputs"]["run"]
 
 
 def test_snapshots_follow_the_path_not_the_steps():

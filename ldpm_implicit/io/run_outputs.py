@@ -15,23 +15,29 @@ ENERGY_TOLERANCE = 0.01   # |energy_residual| a run may leave and still call its
 
 def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> None:
     """The collections, crack figures and curve measures of a run (stopped or not) in the
-    run directory ``rd`` (io.run_dir.RunDir); ``case``: its config.Case."""
+    run directory ``rd`` (io.run_dir.RunDir), the files as ``case.output`` asks (the measures
+    always); ``case``: its config.Case."""
     from .curves import curve_columns, curve_summary, save_curve_png
     from .plots import save_cracks
     from .results import write_pvd
 
     entries, snap = book["entries"], book["snap"]
-    write_pvd(rd.path / "facets.pvd", entries)
-    write_pvd(rd.path / "cells.pvd", [(t, f.replace("_facets", "_cells")) for t, f in entries])
+    out = case.output
+    if out.fields:
+        write_pvd(rd.path / "facets.pvd", entries)
+        write_pvd(rd.path / "cells.pvd",
+                  [(t, f.replace("_facets", "_cells")) for t, f in entries])
     if lattice.continuum is not None:
-        write_pvd(rd.path / "continuum.pvd",
-                  [(t, f.replace("_facets", "_continuum")) for t, f in entries])
+        if out.fields:
+            write_pvd(rd.path / "continuum.pvd",
+                      [(t, f.replace("_facets", "_continuum")) for t, f in entries])
         continuum_report(summary, book, lattice, case)
     if snap["last"][0] is not None:
         segs = lattice.half_segments()
-        save_cracks(rd.path / "cracks.png",
-                    [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
-                     (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
+        if out.figures:
+            save_cracks(rd.path / "cracks.png",
+                        [(meso, segs, snap["peak"][2], f"peak (step {snap['peak'][1]})"),
+                         (meso, segs, snap["last"][1], f"end (step {snap['last'][0]})")])
         write_with(rd.path / "cracks.npz", lambda t: np.savez_compressed(
             t, segments=segs, peak=snap["peak"][2], end=snap["last"][1]))
     if len(rows) > 1:
@@ -39,8 +45,9 @@ def finish_outputs(rd, book: dict, meso, lattice, rows, summary: dict, case) -> 
 
         load = case.require_loading()
         scene = scene_for(load.kind)
-        save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})",
-                       getattr(scene, "curve_plot", None), curve_columns(scene.columns))
+        if out.figures:
+            save_curve_png(rd.path / "curve.png", rows, f"{case.name} ({load.kind})",
+                           getattr(scene, "curve_plot", None), curve_columns(scene.columns))
         measures = curve_summary(rows, case.solver.path.stop_post_peak or 0.2)
         if hasattr(scene, "curve_measures"):
             measures = scene.curve_measures(measures, rows, load, lattice.width,
