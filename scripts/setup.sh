@@ -49,4 +49,7 @@ fi
 "$VENV/bin/python" -m pip install -q --upgrade pip >/dev/null
 "$VENV/bin/python" -m pip install -q -c constraints.txt -e '.[test]'
 has_petsc || { echo "setup: petsc4py still not importable from $VENV" >&2; exit 1; }
+# the numba kernels compiled once into their cache (~18 s), not by each process that needs them
+"$VENV/bin/python" scripts/warm_kernels.py \
+    || echo "setup: the kernels were not compiled ahead; each process compiles them" >&2
 touch "$VENV/.installed"
