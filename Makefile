@@ -21,7 +21,7 @@ run: $(STAMP)
 study: $(STAMP)
 	$(VENV)/bin/ldpm study cases/paper_compression.toml -o $(OUT)/study
 
-# the findings decided: rounds of 5 seeds a family up to 40 (docs/results.md; ~1 h on 2 cores)
+# the findings decided: rounds of 5 seeds a family up to 40 (docs/results.md; ~30 min on 2 cores)
 power: $(STAMP)
 	$(VENV)/bin/python cases/power_study.py $(OUT)/power
 
