@@ -216,8 +216,25 @@ def run_case(case: Case, out: Path, progress: bool = False, mode: str = "new",
     if rank != 0 and mode == "resume":
         raise CaseError("--resume: a run on several MPI ranks is not checkpointed (run it on "
                         "one rank to resume)")
-    with RunDir(out, case.inputs_hash("run"), mode, rank) as rd:
+    near = output_variants(case) if mode == "resume" else None
+    with RunDir(out, case.inputs_hash("run"), mode, rank, near) as rd:
         return _run_in(case, rd, rank, progress, allow_large, checkpoint_every)
+
+
+def output_variants(case: Case) -> dict[str, str]:
+    """The run hashes of ``case`` under each other [output] setting, with the setting: a
+    --resume across one is named (no number depends on it, but a run's files do)."""
+    from .io.output_settings import Output
+
+    variants = {}
+    for figures in (True, False):
+        for fields in (True, False):
+            out = Output(figures, fields)
+            if out != case.output:
+                variants[dataclasses.replace(case, output=out).inputs_hash("run")] = (
+                    f"[output] figures = {str(figures).lower()}, fields = "
+                    f"{str(fields).lower()}")
+    return variants
 
 
 def _run_in(case: Case, rd: RunDir, rank: int, progress: bool, allow_large: bool,

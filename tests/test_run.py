@@ -160,7 +160,8 @@ def test_a_run_without_figures_or_fields_has_the_same_numbers(tension_run, tmp_p
     """[output] figures = fields = false: no PNG, no ParaView file, the same curve.csv to
     the byte and the same measures; its own inputs hash (the files a run writes), the
     default's left as it was."""
-    from ldpm_implicit import Case
+    from ldpm_implicit import Case, run
+    from ldpm_implicit.errors import CaseError
 
     res = run_text(CASE + "[output]\nfigures = false\nfields = false\n", tmp_path)
     assert res.exit_code == 0
@@ -176,6 +177,10 @@ def test_a_run_without_figures_or_fields_has_the_same_numbers(tension_run, tmp_p
     assert s["inputs"]["lattice"] == ref["inputs"]["lattice"]
     (tmp_path / "d.toml").write_text(CASE + "[output]\nfigures = true\n")
     assert Case.load(tmp_path / "d.toml").inputs_hash() == ref["inputs"]["run"]
+    # resumed with every file asked for: refused, naming the [output] the run had
+    with pytest.raises(CaseError, match=r"its run had \[output\] figures = false, fields = "
+                                        r"false: the files a run writes are among its inputs"):
+        run(Case.load(tmp_path / "d.toml"), out, resume=True)
 
 
 def test_snapshots_follow_the_path_not_the_steps():

@@ -117,9 +117,13 @@ class RunDir:
     """The directory of one ``ldpm run``, locked for the run's life (``close`` releases it);
     ``mode``: "new", "overwrite" or "resume"."""
 
-    def __init__(self, path: str | Path, run_hash: str, mode: str = "new", rank: int = 0):
+    def __init__(self, path: str | Path, run_hash: str, mode: str = "new", rank: int = 0,
+                 near: dict[str, str] | None = None):
         self.path = output_dir(path)
         self.run_hash = run_hash
+        # the hashes of the same case under settings that move no number, each with what it
+        # set ([output]): a --resume across one says so instead of "the case changed"
+        self.near = near or {}
         self.checkpoint = None
         self.lock = None
         if rank != 0:            # MPI: rank 0 alone checks, clears and writes
@@ -145,9 +149,11 @@ class RunDir:
         old = read_json(self.path / "summary.json") or {}
         if mode == "resume" and not (self.path / CHECKPOINT).exists():
             # stopped before its first checkpoint: the same run starts again from step 0
-            if "law" in old and (old.get("inputs") or {}).get("run") != self.run_hash:
-                raise CaseError(f"{self.path}: --resume: holds a run of other inputs and no "
-                                "checkpoint; --overwrite starts afresh")
+            found = (old.get("inputs") or {}).get("run")
+            if "law" in old and found != self.run_hash:
+                raise CaseError(f"{self.path}: --resume: holds a run of other inputs"
+                                f"{self._near(found)} and no checkpoint; --overwrite starts "
+                                "afresh")
             self.clear()
         elif mode == "resume":
             self.checkpoint = self._read_checkpoint()
@@ -181,9 +187,17 @@ class RunDir:
         if data.get("version") != CHECKPOINT_VERSION:
             raise CaseError(f"{f}: --resume: a checkpoint of another version of ldpm")
         if data.get("inputs") != self.run_hash:
-            raise CaseError(f"{f}: --resume: the checkpoint is of other inputs (the case "
-                            "changed since it was written); --overwrite starts afresh")
+            said = self._near(data.get("inputs")) or " (the case changed since it was written)"
+            raise CaseError(f"{f}: --resume: the checkpoint is of other inputs{said}; "
+                            "--overwrite starts afresh")
         return data
+
+    def _near(self, found) -> str:
+        """What the run found had set, where its hash is one of ``near``'s."""
+        if found not in self.near:
+            return ""
+        return (f" (its run had {self.near[found]}: the files a run writes are among its "
+                "inputs; set them so to resume it)")
 
     def save_checkpoint(self, data: dict) -> None:
         """Pickled atomically: a kill during the write leaves the previous checkpoint."""
