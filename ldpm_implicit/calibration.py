@@ -74,7 +74,7 @@ FALLBACKS = ("cmod",)
 # step 28-31 with either stall window, the exact dissipation traces it in 55 s)
 CALIBRATE_FALLBACKS = ("cmod", "dissipation")
 # the fit reads its runs' summaries: their figures and ParaView series were a third of the
-# example's time (cases/calibration: 49 s with them, docs/case_file.md "[output]")
+# example's time (cases/calibration: 50 s with them, 34 s without; docs/case_file.md)
 FIT_OUTPUT = {"output.figures": False, "output.fields": False}
 MAX_STEP = math.log(2.0)     # a round changes a parameter by at most this factor (log)
 
