@@ -10,8 +10,8 @@ not restrain: a localized failure). ``main`` returns {platens: peak(h/d = 1) / p
 near 1 without friction, above 1 with it (the short specimen is confined over more of its
 height). Quick: width 40 mm, 2-4 mm aggregates, one seed; full: width 100 mm, 4-8 mm,
 three seeds. The study's scheme (IMPL-EX under the lateral-expansion control). Quick runs
-write their numbers only (``NUMBERS_ONLY``: no per-run figures or ParaView series); full ones
-every file, to look at a specimen's cracks.
+write their numbers only (``[output]`` = NUMBERS_ONLY: no per-run figures or ParaView
+series); full ones every file, to look at a specimen's cracks.
 """
 
 from __future__ import annotations
@@ -22,9 +22,9 @@ from pathlib import Path
 import numpy as np
 
 from ldpm_implicit import Case, run
+from ldpm_implicit.io.output_settings import NUMBERS_ONLY
 
 PLATENS = (("frictionless", None), ("friction", 0.1), ("bonded", None))
-NUMBERS_ONLY = {"output": {"figures": False, "fields": False}}    # (the same numbers)
 SOLVER = {"scheme": "implex", "control": "indirect", "max_steps": 20000,
           "max_lateral_strain": 0.05, "stop_post_peak": 0.3}
 
@@ -53,8 +53,9 @@ def main(out: str | Path, quick: bool = True) -> dict:
                 name = f"{platens}_h{ratio:g}_seed{seed}"
                 folder = out / name
                 data = specimen(width, ratio, platens, mu, seed, agg)
-                res = run(Case.from_dict({**data, **(NUMBERS_ONLY if quick else {})},
-                                         name=name), folder, resume=folder.exists())
+                if quick:   # (the same numbers: [output] changes only the files written)
+                    data["output"] = NUMBERS_ONLY
+                res = run(Case.from_dict(data, name=name), folder, resume=folder.exists())
                 s = res.summary
                 rows.append((label, ratio, seed, s["peak_stress"], s["complete"]))
                 curves[(label, ratio, seed)] = (res.curve["axial_strain"] * ratio * width,

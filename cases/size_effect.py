@@ -22,6 +22,7 @@ import numpy as np
 
 from ldpm_implicit import Case
 from ldpm_implicit.calibration import traced_run
+from ldpm_implicit.io.output_settings import NUMBERS_ONLY
 
 QUICK = {"d_min": 2.0, "d_max": 4.0, "fraction": 0.36, "enlargement": {"absolute": 0.5}}
 FULL = {"d_min": 4.0, "d_max": 10.0, "fraction": 0.36, "grading": "fuller",
@@ -71,7 +72,7 @@ def main(out: str | Path, quick: bool = True) -> dict:
             folder = out / f"D{D:g}_seed{seed}"    # a rerun resumes (or reuses) it
             data = beam(D, agg, seed)
             if quick:       # (the same numbers: [output] changes only the files written)
-                data["output"] = {"figures": False, "fields": False}
+                data["output"] = NUMBERS_ONLY
             # a run whose control jumped over the softening is run again under the exact
             # dissipation control, then under CMOD control (calibration.traced_run)
             s, _ = traced_run(lambda extra, data=data, name=f"beam_D{D:g}_seed{seed}":

@@ -48,6 +48,7 @@ import numpy as np
 from .config import Case
 from .errors import CaseError
 from .io.files import write_json, write_text
+from .io.output_settings import NUMBERS_ONLY
 from .mechanics.params import RANGES, FacetParams, parse_params
 from .tomltable import Table, load_toml
 
@@ -75,7 +76,7 @@ FALLBACKS = ("cmod",)
 CALIBRATE_FALLBACKS = ("cmod", "dissipation")
 # the fit reads its runs' summaries: their figures and ParaView series were a third of the
 # example's time (cases/calibration: 50 s with them, 34 s without; docs/case_file.md)
-FIT_OUTPUT = {"output.figures": False, "output.fields": False}
+FIT_OUTPUT = {f"output.{k}": v for k, v in NUMBERS_ONLY.items()}
 MAX_STEP = math.log(2.0)     # a round changes a parameter by at most this factor (log)
 
 

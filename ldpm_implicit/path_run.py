@@ -77,7 +77,8 @@ class _Recorder:
         from .io.lattice_io import polygon_blocks
 
         self.problem, self.lattice, self.writes = problem, lattice, writes
-        self.fields = writes and case.output.fields     # the ParaView series ([output])
+        self.series_wanted = case.output.fields         # ([output]; the same on every rank)
+        self.fields = writes and self.series_wanted     # this rank writes the ParaView series
         self.growth, self.previous = growth, None   # a growing zone, the last step's loop
         self.scene = scene_for(case.require_loading().kind)
         self.book = resume["book"] if resume else {
@@ -127,7 +128,7 @@ class _Recorder:
         snap = self.book["snap"]
         # the same decisions on every rank (the gather below is collective)
         is_peak = rec.force >= snap["peak"][0]
-        due = snapshot_due(rec, snap, lattice)
+        due = self.series_wanted and snapshot_due(rec, snap, lattice)
         snap["last"] = (rec.step, state)          # its fields are drawn at the end
         if not (is_peak or due):
             return
@@ -136,7 +137,7 @@ class _Recorder:
         if is_peak:
             snap["peak"] = (rec.force, rec.step,
                             fields["crack_opening"] if self.writes else None)
-        if due and self.fields:                   # a time series for ParaView
+        if due and self.writes:                   # a time series for ParaView
             name = f"step_{rec.step:05d}"
             self.frames.submit(write_facet_fields_vtu, self.series / f"{name}_facets.vtu",
                                lattice, {k: np.array(v) for k, v in fields.items()})

@@ -15,11 +15,12 @@ import time
 from pathlib import Path
 
 from ldpm_implicit import Case, run
+from ldpm_implicit.io.output_settings import NUMBERS_ONLY
 
 CASE = {"seed": 3, "specimen": {"width": 30.0, "height": 40.0},
         "aggregates": {"d_min": 4.0, "d_max": 8.0, "fraction": 0.36},
         "loading": {"kind": "tension", "platens": "bonded"},
-        "output": {"figures": False, "fields": False}}
+        "output": NUMBERS_ONLY}
 
 
 def main() -> None:

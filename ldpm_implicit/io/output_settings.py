@@ -23,6 +23,10 @@ class Output:
         return self == Output()
 
 
+# a case's [output] table that writes a run's numbers only (a sweep's, a fit's)
+NUMBERS_ONLY = {"figures": False, "fields": False}
+
+
 def parse_output(t: Table) -> Output:
     out = Output(t.get("figures", bool, True), t.get("fields", bool, True))
     t.finish()
