@@ -181,3 +181,55 @@ def test_implex_linear_law_secants_are_numpys():
         system.state = evaluate_reference(model, eps, system.state, pts, "none").state
     assert np.all(kinds > 0), kinds          # soft, inside and gap points all met
     problem.destroy()
+
+
+def _extrapolated_numpy(eps_n, de_last, de_prev, r, growth):
+    """implex_law.extrapolated as numpy had it (the definition the compiled sum restates)."""
+    steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
+    out = []
+    for e, d, dp in zip(eps_n, de_last, de_prev):
+        step = r * d
+        if growth > 0.0:
+            cap = np.abs(step) * growth
+            step = step + np.where(np.abs(d) > np.abs(dp),
+                                   np.clip((d - dp) * (r * (1 + r) / 2), -cap, cap), 0.0)
+        out.append(e + np.where(steady, step, 0.0))
+    return tuple(out)
+
+
+def test_implex_extrapolation_and_stiffness_floor_are_numpys():
+    """The extrapolated strains (kernels.extrapolate_into) and linear_law's least stiffness
+    (in place on the diagonals) give numpy's numbers to the bit: increments that grow,
+    shrink, alternate and vanish, with and without the lead."""
+    from ldpm_implicit.solvers.implex_law import extrapolated, linear_law
+
+    rng = np.random.default_rng(11)
+    n = 2000
+    grew = 0
+    for r in (0.4, 1.0, 1.7):
+        de = rng.normal(size=(2, 3, n)) * 1e-4
+        de[:, :, rng.random(n) < 0.2] = 0.0
+        eps_n = tuple(rng.normal(size=(3, n)) * 1e-3)
+        for growth in (0.0, 0.5, 1.0):
+            got = extrapolated(eps_n, de[0], de[1], r, growth)
+            want = _extrapolated_numpy(eps_n, de[0], de[1], r, growth)
+            assert all(a.tobytes() == b.tobytes() for a, b in zip(got, want))
+        grew += int(np.sum(np.abs(de[0]) > np.abs(de[1])))
+    assert grew > 1000                     # the lead's branch was taken
+
+    _, lattice, problem = specimen(CASE)
+    system = problem.system
+    model, pts = system.model, system.points
+    p = model.params
+    for q in _walk(lattice, model.n_dofs, steps=30):
+        eps = system.assembler.strains(q)
+        res = evaluate(model, eps, system.state, pts, "compression")
+        _, S = linear_law(system, eps, 3e-4, None, response=res)
+        _, S_np = linear_law(system, eps, 0.0, None, response=res)
+        inner = ~model.platen_point[pts]
+        S_np[inner, 0, 0] = np.maximum(S_np[inner, 0, 0], 3e-4 * p.E0)
+        S_np[inner, 1, 1] = np.maximum(S_np[inner, 1, 1], 3e-4 * p.alpha * p.E0)
+        assert S.tobytes() == S_np.tobytes()
+        system.state = evaluate_reference(model, eps, system.state, pts, "none").state
+    problem.destroy()
+

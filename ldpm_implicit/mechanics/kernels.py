@@ -78,3 +78,20 @@ def book_step(w, E0, Ed, ET, old_eN, old_eT, old_sN, old_sT, eN, eT, sN, sT, yie
             tension[i] += d
         else:
             compression[i] += d
+
+
+@njit(cache=True)
+def extrapolate_into(e, d, dp, steady, r, growth, out):  # pragma: no cover - compiled
+    """implex_law.extrapolated's sum for one strain component (e_n, its last two increments
+    d and dp, ``steady``: the points whose increments point the same way) into ``out``:
+    numpy's operations in numpy's order, 0.37 ms of numpy a call on the paper specimen."""
+    half = r * (1 + r) / 2
+    for i in range(e.shape[0]):
+        step = r * d[i]
+        if growth > 0.0:
+            cap = abs(step) * growth
+            grown = 0.0
+            if abs(d[i]) > abs(dp[i]):
+                grown = min(max((d[i] - dp[i]) * half, -cap), cap)
+            step = step + grown
+        out[i] = e[i] + (step if steady[i] else 0.0)

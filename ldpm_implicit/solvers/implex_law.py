@@ -106,9 +106,11 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
         # 1e-3). The matrix only: the law, and so every check, is untouched. 1e-3 E0 sent
         # a 40 x 80 mm specimen onto its brittle branch at one target and not at the
         # halved one (tests/test_schemes.py); 3e-4 E0 did not
+        # (in place on the diagonals' views: the masked gathers and scatters took 0.1 ms)
         inner = ~model.platen_point[pts]
-        S[inner, 0, 0] = np.maximum(S[inner, 0, 0], min_stiffness * p.E0)
-        S[inner, 1, 1] = np.maximum(S[inner, 1, 1], min_stiffness * a * p.E0)
+        for k, least in ((0, min_stiffness * p.E0), (1, min_stiffness * a * p.E0)):
+            diagonal = S[:, k, k]
+            np.maximum(diagonal, least, out=diagonal, where=inner)
     return s0, S
 
 
@@ -123,17 +125,20 @@ def extrapolated(eps_n, de_last, de_prev, r: float, growth: float = 0.0):
     long: after a step that grew, a steady point counts as growing too). A crack that opens
     faster from step to step is where the first-order prediction lags (measured on the 30
     paper specimens: docs/solvers.md, "A lead where increments grow")."""
+    from ..mechanics.kernels import extrapolate_into
+
     if r == 0.0:
         return eps_n
     steady = np.sum(de_last[:2] * de_prev[:2], axis=0) >= 0.0
     out = []
     for e, d, dp in zip(eps_n, de_last, de_prev):
-        step = r * d
-        if growth > 0.0:
-            cap = np.abs(step) * growth
-            step = step + np.where(np.abs(d) > np.abs(dp),
-                                   np.clip((d - dp) * (r * (1 + r) / 2), -cap, cap), 0.0)
-        out.append(e + np.where(steady, step, 0.0))
+        # (compiled: r d, its growth r (1 + r) / 2 (d - dp) capped at growth x |r d| where
+        # |d| > |dp|, added to e at the steady points; numpy's operations in its order)
+        out.append(np.empty(len(e)))
+        extrapolate_into(np.ascontiguousarray(e, dtype=float),
+                         np.ascontiguousarray(d, dtype=float),
+                         np.ascontiguousarray(dp, dtype=float), steady, float(r),
+                         float(growth), out[-1])
     return tuple(out)
 
 
