@@ -33,12 +33,12 @@ def _close(a, b, rtol=1e-12):
     return np.allclose(a, b, rtol=rtol, atol=rtol * scale + 1e-300)
 
 
-def _walk(lattice, n, steps=120, seed=5):
-    """DOF vectors of a random walk whose strains reach ~ +-1e-3, drifting into compression
-    for the first half and out of it after (cracks open and close, shear slips, facets
-    crush where the walk piles up)."""
+def _walk(lattice, n, steps=120, seed=5, size=4e-5):
+    """DOF vectors of a random walk whose strains reach ~ +-1e-3 (``size`` 4e-5), drifting
+    into compression for the first half and out of it after (cracks open and close, shear
+    slips, facets crush where the walk piles up)."""
     rng = np.random.default_rng(seed)
-    scale = 4e-5 * lattice.height
+    scale = size * lattice.height
     q = np.zeros(n)
     for step in range(steps):
         q = q + scale * (rng.standard_normal(n) + 0.3 * (-1.0 if step < steps // 2 else 0.6))
@@ -233,3 +233,49 @@ def test_implex_extrapolation_and_stiffness_floor_are_numpys():
         system.state = evaluate_reference(model, eps, system.state, pts, "none").state
     problem.destroy()
 
+
+def test_the_law_kernels_shortcuts_change_no_bit(monkeypatch):
+    """law_kernel's two shortcuts, a tension point under the least strength of any direction
+    without its boundary's atan2, sin, cos, powers and exp, and a compression point within
+    sigma_s without friction's exp, give the whole law's numbers to the bit: every tangent,
+    history free or held, along the random walk, against the kernel with both off (its
+    constants [20] and [21] zero)."""
+    import ldpm_implicit.mechanics.law_kernel as lk
+
+    full = lk.law_constants
+
+    def without_shortcuts(p, floor):
+        c = full(p, floor).copy()
+        c[20] = c[21] = 0.0
+        return c
+
+    _, lattice, problem = specimen(CASE)
+    system = problem.system
+    model, pts = system.model, system.points
+    p = model.params
+    least = full(p, 0.0)[20] * model.const.sigma_t[pts]
+    under, sticking = 0, 0
+    # a walk that stays under the strength first (~ +-1e-5), then one past it
+    walks = (_walk(lattice, model.n_dofs, steps=20, size=4e-7),
+             _walk(lattice, model.n_dofs, steps=40, seed=6))
+    for q in (q for walk in walks for q in walk):
+        eps = system.assembler.strains(q)
+        for tangent in ("none", "consistent", "secant", "compression"):
+            for frozen in (False, True):
+                a = evaluate(model, eps, system.state, pts, tangent, frozen)
+                monkeypatch.setattr(lk, "law_constants", without_shortcuts)
+                b = evaluate(model, eps, system.state, pts, tangent, frozen)
+                monkeypatch.setattr(lk, "law_constants", full)
+                for name in (*FIELDS, "yielded"):
+                    assert getattr(a.state, name).tobytes() == getattr(b.state, name).tobytes()
+                if tangent != "none":
+                    assert a.tangent.tobytes() == b.tangent.tobytes(), (tangent, frozen)
+        new = evaluate(model, eps, system.state, pts, "none").state
+        e_max = np.sqrt(new.eps_N_max**2 + p.alpha * new.eps_T_max**2)
+        under += int(np.sum((eps[0] > 0) & (p.E0 * e_max < least)))
+        sticking += int(np.sum((eps[0] <= 0) & (np.abs(new.sigma_T) < p.sigma_s)))
+        system.state = new
+    problem.destroy()
+    # both shortcuts taken (measured 788 and 1603 times), and the law's other branches (the
+    # second walk's)
+    assert under > 500 and sticking > 1000, (under, sticking)

@@ -8,7 +8,12 @@ elastic, frictionless ones without shear, the tangent's floor), operation for op
 the same order, so that they give the same numbers to the bit: the numpy law stays the
 definition (it reads like the paper), and tests/test_law_kernel.py drives both through
 random histories of tension, compression, unloading and crossing eps_N = 0 with every
-tangent and asserts that they agree. The equation numbers are facet_law.py's.
+tangent and asserts that they agree. Two shortcuts skip work whose result is known: a
+tension point without a tangent under the least strength of any direction (its boundary's
+transcendental functions) and a compression point within sigma_s (friction's exp); the
+same test file checks them against the kernel without them, to the bit (they take 15 % off
+the law's time in an explicit run, 2 % in an IMPL-EX run, whose states are further along).
+The equation numbers are facet_law.py's.
 """
 
 from __future__ import annotations
@@ -27,10 +32,17 @@ TANGENTS = {"none": 0, "consistent": 1, "secant": 2, "compression": 3}
 @lru_cache(maxsize=16)
 def law_constants(p, floor: float) -> np.ndarray:
     """FacetParams (and the tangent's floor x E0) as the array the kernels read."""
+    k = p.alpha / p.r_st**2
+    # [20]: x sigma_t, under the least sigma_0 of (29) in any direction, 2 / max(s + q), with
+    # s + q <= 1 + sqrt(1 + 4 k); the margin covers the rounding of sigma_0 (_tension_point)
+    # [21]: friction's boundary (42) is at least sigma_s at every sigma_N <= 0 (_compression_point)
+    least_strength = (1.0 - 1e-9) * 2.0 / (1.0 + np.sqrt(1.0 + 4.0 * k))
+    bounded_friction = float(p.mu_0 >= p.mu_inf >= 0.0 and p.sigma_N0 > 0.0
+                             and p.sigma_s >= 0.0)
     return np.array([p.E0, p.alpha, p.sigma_s, p.r_st, p.n_t, p.k_t, p.sigma_c0, p.kappa_c0,
                      p.beta, p.Hc0_ratio, p.kappa_c1, p.kappa_c2, p.Ed_ratio, p.mu_0, p.mu_inf,
-                     p.sigma_N0, p.alpha * p.E0, floor * p.E0, floor * p.alpha * p.E0,
-                     p.alpha / p.r_st**2])
+                     p.sigma_N0, p.alpha * p.E0, floor * p.E0, floor * p.alpha * p.E0, k,
+                     least_strength, bounded_friction])
 
 
 @njit(cache=True, inline="always")
@@ -59,6 +71,22 @@ def _tension_point(c, tangent, frozen, sigma_t, H_t, eN, eT_total, oeN, oeT, osN
     eN_max = eN if grow_N else oeNmax                                        # (28)
     eT_max = aT if grow_T else oeTmax
     eps_max = math.sqrt(eN_max * eN_max + a * eT_max * eT_max)
+    e_committed = math.sqrt(oeN**2 + a * (oeT - oslip) ** 2)
+    s_old = math.sqrt(osN**2 + osT**2 / a) if was_open else 0.0
+    e_old = e_committed if was_open else 0.0
+    trial = s_old + E0 * (eps - e_old)
+    # without a tangent, a point whose strain maximum and trial stress are under the least
+    # sigma_0 of any direction is inside its boundary (27) (sigma_bt = sigma_0 > trial),
+    # and with k_t > 0 the k_t rule cannot close or ramp it (its threshold is negative):
+    # (26) is max(0, trial), the same numbers as the whole law below without its atan2,
+    # sin, cos, two powers and exp (the elastic points of a run: most before its peak)
+    least = c[20] * sigma_t
+    if (tangent == 0 and not frozen and k_t > 0.0 and eps > 0.0 and E0 * eps_max < least
+            and trial < least):
+        sigma = max(0.0, trial)
+        unstrained = eps <= TINY_STRAIN
+        ratio = E0 if unstrained else sigma / eps
+        return ratio * eN, ratio * a * eT, eN_max, eT_max, slip
     # sigma_0 (29) and H (30) with their derivatives in omega
     k = c[19]                     # alpha / r_st^2, as facet_law.sigma_0 has it
     s, co = math.sin(omega), math.cos(omega)
@@ -78,7 +106,6 @@ def _tension_point(c, tangent, frozen, sigma_t, H_t, eN, eT_total, oeN, oeT, osN
     dsbt_dmax = -H * g if over >= 0.0 else 0.0
     dsbt_dw = ds0 * g + s0 * dg
     threshold = k_t * (eps_max - sbt / E0)
-    e_committed = math.sqrt(oeN**2 + a * (oeT - oslip) ** 2)
     ramped = False
     if frozen:
         closed = was_open and e_committed <= threshold
@@ -90,9 +117,6 @@ def _tension_point(c, tangent, frozen, sigma_t, H_t, eN, eT_total, oeN, oeT, osN
             sbt = ramp
     if closed:
         sbt = 0.0
-    s_old = math.sqrt(osN**2 + osT**2 / a) if was_open else 0.0
-    e_old = e_committed if was_open else 0.0
-    trial = s_old + E0 * (eps - e_old)
     on_boundary = trial >= sbt
     sigma = min(sbt, max(0.0, trial))                                        # (26)
     kf = E0
@@ -195,10 +219,15 @@ def _compression_point(c, tangent, frozen, sigma_t, H_t, eN, eT, eV, oeN, oeT, o
                                  eT, oeN, oeT, osN, osT, oeNmax, oeTmax, oslip, Dt)[1]
         if tangent != 0:
             dtrial = Dt[1, 1]
-    e = math.exp(sN / sN0)
-    sbs = max(ss + (mu_0 - mu_inf) * sN0 * (1.0 - e) - mu_inf * sN, 0.0)     # (42)
-    dbs = -(mu_0 - mu_inf) * e - mu_inf
-    sliding = abs(trial_T) > sbs
+    # (42) is at least sigma_s (sigma_N <= 0, mu_0 >= mu_inf >= 0): within it a point
+    # sticks whatever sigma_N is, without its exp
+    sliding = False
+    sbs = dbs = 0.0
+    if not (c[21] > 0.0 and sN <= 0.0 and abs(trial_T) <= ss):
+        e = math.exp(sN / sN0)
+        sbs = max(ss + (mu_0 - mu_inf) * sN0 * (1.0 - e) - mu_inf * sN, 0.0)  # (42)
+        dbs = -(mu_0 - mu_inf) * e - mu_inf
+        sliding = abs(trial_T) > sbs
     sT = _sign(trial_T) * sbs if sliding else trial_T                        # (41)
     slip = eT - sT / ET
     if tangent == 0:
@@ -221,8 +250,8 @@ def _compression_point(c, tangent, frozen, sigma_t, H_t, eN, eT, eV, oeN, oeT, o
     if trial_N <= 0.0 and not crushed:        # at eps_N = 0 from rest: elastic
         dN_de = E if was_closed else E0
     D[0, 0], D[0, 2] = dN_de, dN_dv
-    slope = _sign(trial_T) * (dbs if sbs > 0.0 else 0.0)
     if sliding:
+        slope = _sign(trial_T) * (dbs if sbs > 0.0 else 0.0)
         D[1, 0], D[1, 2] = slope * dN_de, slope * dN_dv
     else:
         D[1, 1] = dtrial
