@@ -25,9 +25,12 @@ pytestmark = pytest.mark.xdist_group("dask_cluster")
 
 
 @pytest.fixture(scope="module")
-def cluster():
+def cluster(tmp_path_factory):
+    # the workers' temporary folders under pytest's: a worker killed mid-specimen cannot
+    # remove its own (each run of the suite left one in /tmp)
+    scratch = str(tmp_path_factory.mktemp("worker_tmp"))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as c:
+                                  dashboard_address=":0", env={"TMPDIR": scratch}) as c:
         yield c
 
 
