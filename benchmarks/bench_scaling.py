@@ -90,11 +90,12 @@ def bands_table(r: dict) -> None:
               f"{b['factorizations'] / n:.2f} | {b['marked']} | {b['marked_in_balance']} |")
 
 
-def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
+def one(scale: float, scheme: str, cap: float, stop: float | None = None,
         curve: bool = False) -> dict:
-    """One run in this process (or in each rank of an mpiexec): its JSON record (IMPL-EX to
-    ``stop`` x its peak after it, with its ``load_bands``); ``curve``: with the stress at
-    every step."""
+    """One run in this process (or in each rank of an mpiexec): its JSON record, to ``stop``
+    x its peak after it (None: IMPL-EX to 0.2, with its ``load_bands``; explicit dynamics to
+    0.9) or to the 5 % lateral stop, and the lowest load after the peak over the peak;
+    ``curve``: with the stress at every step."""
     import numpy as np
     from petsc4py import PETSc
 
@@ -118,7 +119,9 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
     problem = path_problem(case, lattice)
     stamps, facts = [], []
     explicit = scheme == "explicit_dynamics"
-    settings = PathSettings(control="indirect", stop_post_peak=0.9 if explicit else stop,
+    if stop is None:
+        stop = 0.9 if explicit else 0.2
+    settings = PathSettings(control="indirect", stop_post_peak=stop,
                             max_steps=10**6 if explicit else 20000, max_lateral_strain=0.05,
                             max_wall_time=cap)
     own = explicit_dynamics.Settings() if explicit else implex.Settings()
@@ -141,6 +144,10 @@ def one(scale: float, scheme: str, cap: float, stop: float = 0.2,
            "factorizations": res.factorizations,
            "lu_factorizations": problem.system.solver.factorizations,
            "peak_MPa": float(force.max() / lattice.width) if len(force) else None,
+           "lowest_after_peak": float(force[k:].min() / force[k]) if len(force) else None,
+           # the lateral gauge's expansion over the width, at the peak and at the end
+           "lateral_strain_peak": res.records[k].gauge / lattice.width if len(force) else None,
+           "lateral_strain_end": res.records[-1].gauge / lattice.width if len(force) else None,
            "complete": res.complete, "stop": res.stop_reason,
            "ranks": PETSc.COMM_WORLD.getSize(),
            # every rank's peak resident memory, summed (each holds the whole lattice)
@@ -312,8 +319,9 @@ def main() -> None:
                     help="a file of this script's JSON lines: table and figure from them")
     ap.add_argument("--one", nargs=2, metavar=("SCALE", "SCHEME"),
                     help="one run in this process, e.g. --one 13.5 implex (10^5 cells)")
-    ap.add_argument("--stop-post-peak", type=float, default=0.2,
-                    help="with --one: IMPL-EX's stop (x its peak after it)")
+    ap.add_argument("--stop-post-peak", type=float, default=None,
+                    help="with --one: the run's stop, x its peak after it (IMPL-EX 0.2, "
+                         "explicit dynamics 0.9)")
     ap.add_argument("--curve", action="store_true", help="with --one: the stresses too")
     ap.add_argument("--bands", action="store_true",
                     help="with --one (IMPL-EX): a table of where its time went, by load band")
