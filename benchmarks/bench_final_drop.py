@@ -3,8 +3,9 @@ specimen (bench_schemes.specimen: the paper circles specimen, seed 1, frictionle
 lateral control) to 20 % post-peak or the 5 % lateral stop, with the step control divided
 by each K (target, softening_target and max_growth over K, as tests/test_schemes.py halves
 it), one run each. Prints a Markdown row a run: steps, wall, peak, the load at 2 ... 32 x
-the peak's lateral strain over the peak, where the run ended (x the peak's lateral strain)
-and the lowest load after the peak.
+the peak's lateral strain over the peak, where the run ended (x the peak's lateral strain),
+the lowest load after the peak and the study's finding (ii) measures (io/curves.py: the
+post-peak energy to 20 % and the softening modulus against the lateral strain).
 Run: .venv/bin/python benchmarks/bench_final_drop.py [--divide 1,2,4,8,16]
 """
 
@@ -23,6 +24,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from bench_schemes import specimen  # noqa: E402
 
+from ldpm_implicit.io.curves import post_peak_measures  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
@@ -48,7 +50,13 @@ def run(case, lattice, settings, k: float) -> dict:
     for m in MULTIPLES:
         past = np.flatnonzero(lateral >= m * lateral[p])
         at[m] = float(force[past[0]] / force[p]) if len(past) else None
+    work = np.array([r.external_work for r in res.records])
+    below = np.flatnonzero((np.arange(len(force)) > p) & (force <= 0.2 * force[p]))
+    # the study's finding (ii) measures (io/curves.py): the work from the peak to 20 % of it
+    # and the softening modulus against the lateral strain (0.8 -> 0.4 x the peak)
+    measures = post_peak_measures(force, lateral, work, p, int(below[0]) if len(below) else None)
     return {"k": k, "steps": len(force), "wall": wall, "peak": float(force[p]), "at": at,
+            **measures,
             "end": float(lateral[-1] / lateral[p]), "lowest": float(force[p:].min() / force[p]),
             "stop": res.stop_reason}
 
@@ -61,13 +69,17 @@ def main() -> None:
     settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05, max_steps=200000)
     print("| step control / K | steps | wall (s) | peak (MPa) | "
           + " | ".join(f"at {m} x" for m in MULTIPLES)
-          + " | ended at (x the peak's lateral strain) | lowest | stop |")
-    print("|---" * (8 + len(MULTIPLES)) + "|")
+          + " | ended at (x the peak's lateral strain) | lowest | post-peak energy to 20 % "
+          "(N mm/mm) | softening modulus, lateral (MPa) | stop |")
+    print("|---" * (9 + len(MULTIPLES)) + "|")
     for k in (float(x) for x in a.divide.split(",")):
         r = run(case, lattice, settings, k)
         cells = " | ".join("-" if r["at"][m] is None else f"{r['at'][m]:.2f}" for m in MULTIPLES)
+        energy, modulus = (("-" if r[key] is None else f"{r[key]:.0f}")
+                           for key in ("post_peak_energy", "softening_modulus_lateral"))
         print(f"| {k:g} | {r['steps']} | {r['wall']:.1f} | {r['peak']:.2f} | {cells} | "
-              f"{r['end']:.1f} | {r['lowest']:.2f} | {r['stop']} |", flush=True)
+              f"{r['end']:.1f} | {r['lowest']:.2f} | {energy} | {modulus} | {r['stop']} |",
+              flush=True)
 
 
 if __name__ == "__main__":
