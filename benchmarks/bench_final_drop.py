@@ -6,7 +6,7 @@ it), one run each. Prints a Markdown row a run: steps, wall, peak, the load at 2
 the peak's lateral strain over the peak, where the run ended (x the peak's lateral strain),
 the lowest load after the peak and the study's finding (ii) measures (io/curves.py: the
 post-peak energy to 20 % and the softening modulus against the lateral strain).
-Run: .venv/bin/python benchmarks/bench_final_drop.py [--divide 1,2,4,8,16]
+Run: .venv/bin/python benchmarks/bench_final_drop.py [--divide 1,2,4,8,16] [--family squares]
 """
 
 from __future__ import annotations
@@ -24,10 +24,13 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from bench_schemes import specimen  # noqa: E402
 
+from ldpm_implicit.config import Case  # noqa: E402
+from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.io.curves import post_peak_measures  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
+from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 MULTIPLES = (2, 4, 8, 16, 32)        # x the lateral strain at the peak
 
@@ -64,8 +67,14 @@ def run(case, lattice, settings, k: float) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--divide", default="1,2,4,8,16")
+    ap.add_argument("--family", default="circles",
+                    help="cases/paper_FAMILY.toml (seed 1), as the speed specimen is set up")
     a = ap.parse_args()
     case, lattice, base = specimen()
+    if a.family != "circles":
+        case = Case.load(ROOT / "cases" / f"paper_{a.family}.toml",
+                         {"loading.kind": "compression", "loading.platens": "frictionless"})
+        lattice = tessellate(case, generate_mesostructure(case)[0])
     settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05, max_steps=200000)
     print("| step control / K | steps | wall (s) | peak (MPa) | "
           + " | ".join(f"at {m} x" for m in MULTIPLES)
