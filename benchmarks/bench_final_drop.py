@@ -4,8 +4,10 @@ lateral control) to 20 % post-peak or the 5 % lateral stop, with the step contro
 by each K (target, softening_target and max_growth over K, as tests/test_schemes.py halves
 it), one run each. Prints a Markdown row a run: steps, wall, peak, the load at 2 ... 32 x
 the peak's lateral strain over the peak, where the run ended (x the peak's lateral strain),
-the lowest load after the peak and the study's finding (ii) measures (io/curves.py: the
-post-peak energy to 20 % and the softening modulus against the lateral strain).
+the lowest load after the peak, the study's finding (ii) measures (io/curves.py: the
+post-peak energy to 20 % and the softening modulus against the lateral strain) and the power
+study's two (io/post_peak.py: dissipated to 3 x the peak's lateral strain, the mean
+stiff-machine envelope to 1.5 x the peak strain).
 Run: .venv/bin/python benchmarks/bench_final_drop.py [--divide 1,2,4,8,16] [--family squares]
 """
 
@@ -26,7 +28,8 @@ from bench_schemes import specimen  # noqa: E402
 
 from ldpm_implicit.config import Case  # noqa: E402
 from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
-from ldpm_implicit.io.curves import post_peak_measures  # noqa: E402
+from ldpm_implicit.io import post_peak  # noqa: E402
+from ldpm_implicit.io.curves import CURVE_COLUMNS, curve_rows, post_peak_measures  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
@@ -58,6 +61,13 @@ def run(case, lattice, settings, k: float) -> dict:
     # the study's finding (ii) measures (io/curves.py): the work from the peak to 20 % of it
     # and the softening modulus against the lateral strain (0.8 -> 0.4 x the peak)
     measures = post_peak_measures(force, lateral, work, p, int(below[0]) if len(below) else None)
+    # and the power study's (io/post_peak.py), from the run's curve.csv columns
+    rows = curve_rows(res.records, lattice.height, lattice.width)
+    curve = {name: np.array([r[j] for r in rows], dtype=float)
+             for j, name in enumerate(CURVE_COLUMNS) if name != "control"}
+    power = post_peak.post_peak_measures(curve)
+    measures["dissipated_to_lateral_3"] = power["dissipated_to_lateral_3"]
+    measures["envelope_mean_to_1.5"] = power["envelope_mean_to_1.5"]
     return {"k": k, "steps": len(force), "wall": wall, "peak": float(force[p]), "at": at,
             **measures,
             "end": float(lateral[-1] / lateral[p]), "lowest": float(force[p:].min() / force[p]),
@@ -79,16 +89,18 @@ def main() -> None:
     print("| step control / K | steps | wall (s) | peak (MPa) | "
           + " | ".join(f"at {m} x" for m in MULTIPLES)
           + " | ended at (x the peak's lateral strain) | lowest | post-peak energy to 20 % "
-          "(N mm/mm) | softening modulus, lateral (MPa) | stop |")
-    print("|---" * (9 + len(MULTIPLES)) + "|")
+          "(N mm/mm) | softening modulus, lateral (MPa) | dissipated, peak to 3 x its "
+          "lateral strain (N mm/mm) | mean envelope to 1.5 x peak strain / peak | stop |")
+    print("|---" * (11 + len(MULTIPLES)) + "|")
     for k in (float(x) for x in a.divide.split(",")):
         r = run(case, lattice, settings, k)
         cells = " | ".join("-" if r["at"][m] is None else f"{r['at'][m]:.2f}" for m in MULTIPLES)
         energy, modulus = (("-" if r[key] is None else f"{r[key]:.0f}")
                            for key in ("post_peak_energy", "softening_modulus_lateral"))
         print(f"| {k:g} | {r['steps']} | {r['wall']:.1f} | {r['peak']:.2f} | {cells} | "
-              f"{r['end']:.1f} | {r['lowest']:.2f} | {energy} | {modulus} | {r['stop']} |",
-              flush=True)
+              f"{r['end']:.1f} | {r['lowest']:.2f} | {energy} | {modulus} | "
+              f"{r['dissipated_to_lateral_3']:.0f} | {r['envelope_mean_to_1.5']:.3f} | "
+              f"{r['stop']} |", flush=True)
 
 
 if __name__ == "__main__":
