@@ -26,14 +26,11 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 from bench_schemes import specimen  # noqa: E402
 
-from ldpm_implicit.config import Case  # noqa: E402
-from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.io import post_peak  # noqa: E402
-from ldpm_implicit.io.curves import CURVE_COLUMNS, curve_rows, post_peak_measures  # noqa: E402
+from ldpm_implicit.io.curves import CURVE_COLUMNS, curve_rows, curve_summary  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
-from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 MULTIPLES = (2, 4, 8, 16, 32)        # x the lateral strain at the peak
 
@@ -49,26 +46,23 @@ def run(case, lattice, settings, k: float) -> dict:
     res = follow_path(problem, settings, own)
     wall = time.perf_counter() - t0
     problem.destroy()
-    force = np.array([r.force for r in res.records]) / lattice.width
-    lateral = np.array([r.gauge for r in res.records]) / lattice.width
+    rows = curve_rows(res.records, lattice.height, lattice.width)     # curve.csv's rows
+    curve = {name: np.array([r[j] for r in rows], dtype=float)
+             for j, name in enumerate(CURVE_COLUMNS) if name != "control"}
+    force, lateral = curve["axial_stress"], curve["lateral_strain"]
     p = int(np.argmax(force))
     at = {}
     for m in MULTIPLES:
         past = np.flatnonzero(lateral >= m * lateral[p])
         at[m] = float(force[past[0]] / force[p]) if len(past) else None
-    work = np.array([r.external_work for r in res.records])
-    below = np.flatnonzero((np.arange(len(force)) > p) & (force <= 0.2 * force[p]))
-    # the study's finding (ii) measures (io/curves.py): the work from the peak to 20 % of it
-    # and the softening modulus against the lateral strain (0.8 -> 0.4 x the peak)
-    measures = post_peak_measures(force, lateral, work, p, int(below[0]) if len(below) else None)
-    # and the power study's (io/post_peak.py), from the run's curve.csv columns
-    rows = curve_rows(res.records, lattice.height, lattice.width)
-    curve = {name: np.array([r[j] for r in rows], dtype=float)
-             for j, name in enumerate(CURVE_COLUMNS) if name != "control"}
+    # the study's finding (ii) measures (curve_summary: the work from the peak to 20 % of it,
+    # the softening modulus against the lateral strain) and the power study's two
+    # (io/post_peak.py), as a run's summary.json and the power study read them
+    summary = curve_summary(rows, 0.2)
     power = post_peak.post_peak_measures(curve)
-    measures["dissipated_to_lateral_3"] = power["dissipated_to_lateral_3"]
-    measures["envelope_mean_to_1.5"] = power["envelope_mean_to_1.5"]
-    return {"k": k, "steps": len(force), "wall": wall, "peak": float(force[p]), "at": at,
+    measures = {key: summary[key] for key in ("post_peak_energy", "softening_modulus_lateral")}
+    measures |= {key: power[key] for key in ("dissipated_to_lateral_3", "envelope_mean_to_1.5")}
+    return {"k": k, "steps": len(res.records), "wall": wall, "peak": float(force[p]), "at": at,
             **measures,
             "end": float(lateral[-1] / lateral[p]), "lowest": float(force[p:].min() / force[p]),
             "stop": res.stop_reason}
@@ -80,11 +74,7 @@ def main() -> None:
     ap.add_argument("--family", default="circles",
                     help="cases/paper_FAMILY.toml (seed 1), as the speed specimen is set up")
     a = ap.parse_args()
-    case, lattice, base = specimen()
-    if a.family != "circles":
-        case = Case.load(ROOT / "cases" / f"paper_{a.family}.toml",
-                         {"loading.kind": "compression", "loading.platens": "frictionless"})
-        lattice = tessellate(case, generate_mesostructure(case)[0])
+    case, lattice, base = specimen(a.family)
     settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05, max_steps=200000)
     print("| step control / K | steps | wall (s) | peak (MPa) | "
           + " | ".join(f"at {m} x" for m in MULTIPLES)

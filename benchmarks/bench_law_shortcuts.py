@@ -13,21 +13,20 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from bench_schemes import specimen  # noqa: E402
 
 import ldpm_implicit.mechanics.law_kernel as law_kernel  # noqa: E402
-from ldpm_implicit.config import Case  # noqa: E402
-from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import explicit_dynamics, implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
-from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
-from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 
 def main() -> None:
@@ -35,10 +34,7 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--scheme", choices=("implex", "explicit_dynamics"), default="implex")
     a = ap.parse_args()
-    case = Case.load(ROOT / "cases" / "paper_circles.toml",
-                     {"loading.kind": "compression", "loading.platens": "frictionless",
-                      "specimen.width": 150.0 * a.scale, "specimen.height": 300.0 * a.scale})
-    lattice = tessellate(case, generate_mesostructure(case)[0])
+    case, lattice, base = specimen(scale=a.scale)
     problem = path_problem(case, lattice)
     inner = law_kernel.evaluate_points
     spent = {True: [], False: []}
@@ -55,8 +51,8 @@ def main() -> None:
 
     law_kernel.evaluate_points = timed        # (model.evaluate reads it at each call)
     explicit = a.scheme == "explicit_dynamics"
-    settings = PathSettings(control="indirect", stop_post_peak=0.9 if explicit else 0.2,
-                            max_steps=10**6, max_lateral_strain=0.05)
+    settings = replace(base, stop_post_peak=0.9 if explicit else 0.2, max_steps=10**6,
+                       max_lateral_strain=0.05)
     own = explicit_dynamics.Settings() if explicit else implex.Settings()
     res = follow_path(problem, settings, own)
     problem.destroy()

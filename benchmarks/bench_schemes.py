@@ -74,11 +74,15 @@ def warm_up(lattice, case, base: PathSettings) -> None:
         problem.destroy()
 
 
-def specimen():
-    """The benchmark's case, its lattice and the settings every row starts from (lateral
-    control, to 0.9 x the peak after it)."""
-    case = Case.load(ROOT / "cases" / "paper_circles.toml",
-                     {"loading.kind": "compression", "loading.platens": "frictionless"})
+def specimen(family: str = "circles", scale: float = 1.0):
+    """The benchmark's case (the paper's ``family`` specimen, seed 1, between frictionless
+    platens; its sides x ``scale``), its lattice and the settings every row starts from
+    (lateral control, to 0.9 x the peak after it)."""
+    sides = ({} if scale == 1.0 else
+             {"specimen.width": 150.0 * scale, "specimen.height": 300.0 * scale})
+    case = Case.load(ROOT / "cases" / f"paper_{family}.toml",
+                     {"loading.kind": "compression", "loading.platens": "frictionless",
+                      **sides})
     lattice = tessellate(case, generate_mesostructure(case)[0])
     return case, lattice, PathSettings(control="indirect", stop_post_peak=0.9, max_steps=20000)
 
