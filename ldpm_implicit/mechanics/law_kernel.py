@@ -12,7 +12,7 @@ tangent and asserts that they agree. Two shortcuts skip work whose result is kno
 tension point without a tangent under the least strength of any direction (its boundary's
 transcendental functions) and a compression point within sigma_s (friction's exp); the
 same test file checks them against the kernel without them, to the bit (they take 13-15 %
-off the law's time in an explicit run, 2 % in an IMPL-EX run: bench_law_shortcuts.py).
+off the law's time in an explicit run, 2-6 % in an IMPL-EX run: bench_law_shortcuts.py).
 The equation numbers are facet_law.py's.
 """
 
