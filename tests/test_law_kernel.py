@@ -20,6 +20,8 @@ from ldpm_implicit.solvers.energy import (
     _book_dissipation,
     _point_work,
     account,
+    path_work,
+    path_work_reference,
 )
 from ldpm_implicit.solvers.static import respond
 
@@ -45,12 +47,13 @@ def _walk(lattice, n, steps=120, seed=5, size=4e-5):
         yield q
 
 
-@pytest.mark.parametrize("platens, law", [("frictionless", "ldpm"), ("bonded", "ldpm"),
-                                          ("bonded", "elastic"), ("friction", "ldpm"),
-                                          ("unilateral", "ldpm")])
-def test_compiled_law_is_the_numpy_law(platens, law):
+@pytest.mark.parametrize("platens, law, n_t", [
+    ("frictionless", "ldpm", 1.0), ("bonded", "ldpm", 1.0), ("bonded", "elastic", 1.0),
+    ("friction", "ldpm", 1.0), ("unilateral", "ldpm", 1.0),
+    ("frictionless", "ldpm", 1.5)])     # (30)'s powers: the kernel skips them at n_t = 1
+def test_compiled_law_is_the_numpy_law(platens, law, n_t):
     contact = platens in ("friction", "unilateral")
-    _, lattice, problem = specimen({**CASE, "material": {"law": law}},
+    _, lattice, problem = specimen({**CASE, "material": {"law": law, "n_t": n_t}},
                                    platens="bonded" if contact else platens)
     system = problem.system
     if contact:     # bearings that carry no tension; Coulomb platens (mu = 0.3)
@@ -246,13 +249,14 @@ def test_the_law_kernels_shortcuts_change_no_bit(monkeypatch):
 
     def without_shortcuts(p, floor):
         c = full(p, floor).copy()
-        c[20] = c[21] = 0.0
+        c[20] = c[21] = c[22] = 0.0
         return c
 
     _, lattice, problem = specimen(CASE)
     system = problem.system
     model, pts = system.model, system.points
     p = model.params
+    assert full(p, 0.0)[22] == 1.0      # n_t = 1: (30) without its powers, checked too
     least = full(p, 0.0)[20] * model.const.sigma_t[pts]
     under, sticking = 0, 0
     # a walk that stays under the strength first (~ +-1e-5), then one past it
@@ -279,3 +283,32 @@ def test_the_law_kernels_shortcuts_change_no_bit(monkeypatch):
     # both shortcuts taken (measured 788 and 1603 times), and the law's other branches (the
     # second walk's)
     assert under > 500 and sticking > 1000, (under, sticking)
+
+
+@pytest.mark.parametrize("platens", ["frictionless", "friction"])
+def test_compiled_path_work_is_numpys(platens):
+    """energy.path_work (what account_path books a marked step by) gives the numpy loop's
+    numbers to the bit, law increment by law increment along steps that crack, crush and
+    slip, with the contact laws too."""
+    _, lattice, problem = specimen(CASE, platens="bonded" if platens == "friction"
+                                   else platens)
+    system = problem.system
+    if platens == "friction":
+        m = system.model
+        system.model = replace(m, contact=PlatenContact(
+            m.platen_point.copy(), np.where(m.platen_point, 0.3, np.nan)))
+    asm, model = system.assembler, system.model
+    e0 = asm.strains(np.zeros(model.n_dofs))
+    cracked = 0
+    for q in _walk(lattice, model.n_dofs, steps=30, seed=6, size=1.2e-4):
+        e1 = asm.strains(q)
+        a = path_work(system, e0, e1, 16)
+        b = path_work_reference(system, e0, e1, 16)
+        assert a.tobytes() == b.tobytes()
+        assert not np.array_equal(a, path_work(system, e0, e1, 8))   # the increments count
+        new = evaluate(model, e1, system.state, system.points, "none").state
+        cracked += int(np.sum(new.eps_N_max > 2 * system.model.const.sigma_t[system.points]
+                              / model.params.E0))
+        system.state, e0 = new, e1
+    problem.destroy()
+    assert cracked > 1000, cracked

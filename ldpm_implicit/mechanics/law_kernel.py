@@ -8,12 +8,13 @@ elastic, frictionless ones without shear, the tangent's floor), operation for op
 the same order, so that they give the same numbers to the bit: the numpy law stays the
 definition (it reads like the paper), and tests/test_law_kernel.py drives both through
 random histories of tension, compression, unloading and crossing eps_N = 0 with every
-tangent and asserts that they agree. Two shortcuts skip work whose result is known: a
-tension point without a tangent under the least strength of any direction (its boundary's
-transcendental functions) and a compression point within sigma_s (friction's exp); the
-same test file checks them against the kernel without them, to the bit (they take 13-15 %
-off the law's time in an explicit run, 2-6 % in an IMPL-EX run: bench_law_shortcuts.py).
-The equation numbers are facet_law.py's.
+tangent and asserts that they agree. Shortcuts skip work whose result is known: a tension
+point without a tangent under the least strength of any direction (its boundary's
+transcendental functions), a compression point within sigma_s (friction's exp), and (30)'s
+two powers at n_t = 1; the same test file checks them against the kernel without them, to
+the bit (the first two take 13-15 % off the law's time in an explicit run, 2-6 % in an
+IMPL-EX run: bench_law_shortcuts.py). ``path_work`` is energy.account_path's loop of law
+increments. The equation numbers are facet_law.py's.
 """
 
 from __future__ import annotations
@@ -36,13 +37,14 @@ def law_constants(p, floor: float) -> np.ndarray:
     # [20]: x sigma_t, under the least sigma_0 of (29) in any direction, 2 / max(s + q), with
     # s + q <= 1 + sqrt(1 + 4 k); the margin covers the rounding of sigma_0 (_tension_point)
     # [21]: friction's boundary (42) is at least sigma_s at every sigma_N <= 0 (_compression_point)
+    # [22]: n_t = 1, (30) without its powers (x**1 = x, x**0 = 1: exact in any libm)
     least_strength = (1.0 - 1e-9) * 2.0 / (1.0 + np.sqrt(1.0 + 4.0 * k))
     bounded_friction = float(p.mu_0 >= p.mu_inf >= 0.0 and p.sigma_N0 > 0.0
                              and p.sigma_s >= 0.0)
     return np.array([p.E0, p.alpha, p.sigma_s, p.r_st, p.n_t, p.k_t, p.sigma_c0, p.kappa_c0,
                      p.beta, p.Hc0_ratio, p.kappa_c1, p.kappa_c2, p.Ed_ratio, p.mu_0, p.mu_inf,
                      p.sigma_N0, p.alpha * p.E0, floor * p.E0, floor * p.alpha * p.E0, k,
-                     least_strength, bounded_friction])
+                     least_strength, bounded_friction, float(p.n_t == 1.0)])
 
 
 @njit(cache=True, inline="always")
@@ -94,8 +96,12 @@ def _tension_point(c, tangent, frozen, sigma_t, H_t, eN, eT_total, oeN, oeT, osN
     s0 = 2.0 * sigma_t / (s + q)
     ds0 = -2.0 * sigma_t * (co + s * co * (1.0 - 4.0 * k) / q) / (s + q) ** 2
     x = 2.0 * omega / math.pi
-    H = H_t * x**n_t
-    dH = H_t * n_t * x ** (n_t - 1.0) * 2.0 / math.pi if x > 0.0 else 0.0
+    if c[22] > 0.0:       # n_t = 1: x**1 = x and x**0 = 1 exactly, without the two powers
+        H = H_t * x
+        dH = H_t * n_t * 2.0 / math.pi if x > 0.0 else 0.0
+    else:
+        H = H_t * x**n_t
+        dH = H_t * n_t * x ** (n_t - 1.0) * 2.0 / math.pi if x > 0.0 else 0.0
     # the boundary (27) and its derivatives in eps_max and omega
     over = eps_max - s0 / E0
     z = over if over > 0.0 else 0.0
@@ -327,6 +333,38 @@ def evaluate_points(c, tangent, frozen, elastic, contact, pts, sigma_t, H_t, pla
 
 
 @njit(cache=True)
+def path_work(c, elastic, contact, pts, sigma_t, H_t, platen, shear_free, unilateral, mu,
+              e0N, e0T, e0V, e1N, e1T, e1V, o_eN, o_eT, o_sN, o_sT, o_eNmax, o_eTmax,
+              o_yield, o_slip, w, substeps, work):  # pragma: no cover - compiled
+    """energy.account_path's facet work: the law (evaluate_points, without a tangent) from
+    the committed state o_* along the straight strain path e0 -> e1 in ``substeps``
+    increments, the trapezoid of each point's stresses over each increment summed into
+    ``work`` (N mm per mm), as numpy's loop over the increments had them."""
+    n = e0N.shape[0]
+    eN, eT, eV = np.empty(n), np.empty(n), np.empty(n)
+    sN, sT = o_sN.copy(), o_sT.copy()
+    pN, pT = o_eN.copy(), o_eT.copy()
+    eNmax, eTmax, yld, slip = o_eNmax.copy(), o_eTmax.copy(), o_yield.copy(), o_slip.copy()
+    newN, newT, nNmax, nTmax = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    nyld, nslip = np.empty(n, np.bool_), np.empty(n)
+    D = np.empty((0, 2, 3))
+    for k in range(1, substeps + 1):
+        t = k / substeps
+        for i in range(n):
+            eN[i] = e0N[i] + t * (e1N[i] - e0N[i])
+            eT[i] = e0T[i] + t * (e1T[i] - e0T[i])
+            eV[i] = e0V[i] + t * (e1V[i] - e0V[i])
+        evaluate_points(c, 0, False, elastic, contact, pts, sigma_t, H_t, platen, shear_free,
+                        unilateral, mu, eN, eT, eV, pN, pT, sN, sT, eNmax, eTmax, yld, slip,
+                        newN, newT, nNmax, nTmax, nyld, nslip, D)
+        for i in range(n):
+            work[i] += w[i] * 0.5 * ((sN[i] + newN[i]) * (eN[i] - pN[i])
+                                     + (sT[i] + newT[i]) * (eT[i] - pT[i]))
+            pN[i], pT[i], sN[i], sT[i] = eN[i], eT[i], newN[i], newT[i]
+            eNmax[i], eTmax[i], yld[i], slip[i] = nNmax[i], nTmax[i], nyld[i], nslip[i]
+
+
+@njit(cache=True)
 def tension_secants(c, pts, it, sigma_t, H_t, st_eN, st_eT, st_sN, st_sT, st_eNmax,
                     st_eTmax, st_slip, old_eN, old_eT, S, s0):  # pragma: no cover - compiled
     """implex_law.linear_law's stiffness at the points ``it`` in tension at e* (their law's
@@ -347,7 +385,8 @@ def tension_secants(c, pts, it, sigma_t, H_t, st_eN, st_eT, st_sN, st_sT, st_eNm
         eps_max = math.sqrt(st_eNmax[i]**2 + a * st_eTmax[i]**2)
         s, co = math.sin(omega), math.cos(omega)                             # (29)
         sig0 = 2.0 * sigma_t[k] / (s + math.sqrt(s * s + 4.0 * c[19] * co * co))
-        H = H_t[k] * (2.0 * omega / math.pi) ** n_t                          # (30)
+        x = 2.0 * omega / math.pi
+        H = H_t[k] * (x if c[22] > 0.0 else x**n_t)                            # (30)
         over = eps_max - sig0 / E0
         sbt = sig0 * math.exp(-H * (over if over > 0.0 else 0.0) / sig0)     # (27)
         closed = e_eff <= k_t * (eps_max - sbt / E0)

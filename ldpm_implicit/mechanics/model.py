@@ -98,12 +98,25 @@ def force_controlled(model: Model) -> Model:
     return replace(model, prescribed=model.prescribed[model.prescribed != model.top_v_dof])
 
 
+def law_inputs(model: Model) -> tuple:
+    """The compiled law's model arguments (law_kernel.evaluate_points, path_work): its
+    constants, elastic, whether contact laws apply, and the per-point arrays sigma_t, H_t,
+    platen, shear_free, unilateral, mu (the last two stand-ins without contact laws)."""
+    from .law_kernel import law_constants
+
+    contact = model.contact
+    return (law_constants(model.params, TANGENT_FLOOR), model.elastic, contact is not None,
+            model.const.sigma_t, model.const.H_t, model.platen_point, model.shear_free,
+            model.platen_point if contact is None else contact.unilateral,
+            model.const.sigma_t if contact is None else contact.mu)
+
+
 def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
              tangent: str = "consistent", frozen_history: bool = False) -> FacetResponse:
     """The facet law at ``points`` (indices) for strains ``eps`` = (eps_N, eps_T, eps_V) there;
     platen points elastic, frictionless ones without shear. Compiled (law_kernel.py: the
     same numbers as ``evaluate_reference``, 3-4 x faster on the paper specimen)."""
-    from .law_kernel import TANGENTS, evaluate_points, law_constants
+    from .law_kernel import TANGENTS, evaluate_points
 
     if tangent not in TANGENTS:
         raise ValueError(f"tangent = {tangent!r}: must be one of {sorted(TANGENTS)}")
@@ -113,15 +126,11 @@ def evaluate(model: Model, eps, state: FacetState, points: np.ndarray,
     out = FacetState(eN.copy(), eT.copy(), *(np.empty(n) for _ in range(4)),
                      np.empty(n, bool), np.empty(n))
     D = np.empty((n if code else 0, 2, 3))
-    contact = model.contact
     points = np.asarray(points)
     if points.dtype == bool:
         points = np.flatnonzero(points)
-    evaluate_points(law_constants(model.params, TANGENT_FLOOR), code, frozen_history,
-                    model.elastic, contact is not None, points, model.const.sigma_t,
-                    model.const.H_t, model.platen_point, model.shear_free,
-                    model.platen_point if contact is None else contact.unilateral,
-                    model.const.sigma_t if contact is None else contact.mu,
+    c, elastic, contact, *per_point = law_inputs(model)
+    evaluate_points(c, code, frozen_history, elastic, contact, points, *per_point,
                     eN, eT, eV, state.eps_N, state.eps_T, state.sigma_N, state.sigma_T,
                     state.eps_N_max, state.eps_T_max, state.yielded, state.eps_T_slip,
                     out.sigma_N, out.sigma_T, out.eps_N_max, out.eps_T_max, out.yielded,

@@ -106,13 +106,45 @@ def account_path(energy: Energy, system: System, result, q, lam, f_hat,
     step in ``substeps`` law increments (midpoint stresses) instead of the trapezoid of its
     end stresses: across a jump (a crack losing its stress in one step) the trapezoid counts
     half the drop as work that the law never did."""
+    model = system.model
+    dq = result.q - q
+    energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
+    work = path_work(system, system.assembler.strains(q), system.assembler.strains(result.q),
+                     substeps)
+    energy.internal += system.assembler.sum_over_ranks(work.sum())
+    region = model.region
+    if region is not None:      # the continuum's work: its change of energy, exact
+        energy.internal += region.energy(result.q) - region.energy(q)
+    _book_dissipation(energy, system, work, result.state)
+
+
+def path_work(system: System, e0, e1, substeps: int = 16) -> np.ndarray:
+    """The facets' work per point (N mm per mm) along the straight strain path e0 -> e1 (each
+    (eps_N, eps_T, eps_V) at this rank's points) in ``substeps`` law increments from the
+    committed state, the trapezoid of each increment's stresses. Compiled
+    (law_kernel.path_work, ``path_work_reference`` to the bit: the reference's 16 law calls
+    a marked step, their arrays and trapezoids, took ~0.05 s more of bench_step_work.py's
+    1.6 s of other work)."""
+    from ..mechanics import law_kernel
+    from ..mechanics.model import law_inputs
+
+    s = system.state
+    c, elastic, contact, *per_point = law_inputs(system.model)
+    work = np.zeros(len(system.points))
+    law_kernel.path_work(c, elastic, contact, np.asarray(system.points), *per_point,
+                         *(np.ascontiguousarray(e, dtype=float) for e in (*e0, *e1)),
+                         s.eps_N, s.eps_T, s.sigma_N, s.sigma_T, s.eps_N_max, s.eps_T_max,
+                         s.yielded, s.eps_T_slip, system.model.kin.weight[system.points],
+                         substeps, work)
+    return work
+
+
+def path_work_reference(system: System, e0, e1, substeps: int = 16) -> np.ndarray:
+    """``path_work`` in numpy, ``substeps`` calls of the law (the code it replaced: its
+    oracle in tests/test_law_kernel.py)."""
     from ..mechanics.model import evaluate
 
     model, pts = system.model, system.points
-    dq = result.q - q
-    energy.external += 0.5 * (lam + result.lam) * float(f_hat @ dq)
-    e0 = system.assembler.strains(q)
-    e1 = system.assembler.strains(result.q)
     state = system.state
     w = model.kin.weight[pts]
     work = np.zeros(len(pts))
@@ -122,8 +154,4 @@ def account_path(energy: Energy, system: System, result, q, lam, f_hat,
         new = evaluate(model, eps, state, pts, "none").state
         work += _point_work(w, state, new)
         state = new
-    energy.internal += system.assembler.sum_over_ranks(work.sum())
-    region = model.region
-    if region is not None:      # the continuum's work: its change of energy, exact
-        energy.internal += region.energy(result.q) - region.energy(q)
-    _book_dissipation(energy, system, work, result.state)
+    return work
