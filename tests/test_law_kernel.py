@@ -20,6 +20,8 @@ from ldpm_implicit.solvers.energy import (
     _book_dissipation,
     _point_work,
     account,
+    elastic_energy,
+    elastic_energy_reference,
     path_work,
     path_work_reference,
 )
@@ -103,8 +105,8 @@ def test_compiled_law_is_the_numpy_law(platens, law, n_t):
 def test_the_compiled_energy_sums_are_numpys():
     """energy.account books each point's work less its change of stored energy through
     kernels.book_step: the same tension and compression sums as numpy's _point_work and
-    _book_dissipation (the code it replaced) along a random walk; the compiled strains and
-    internal force are numpy's too."""
+    _book_dissipation (the code it replaced) along a random walk; the compiled strains,
+    internal force and stored energy (to the bit) are numpy's too."""
     _, lattice, problem = specimen(CASE)
     system = problem.system
     f_hat = system.model.load_direction
@@ -121,6 +123,8 @@ def test_the_compiled_energy_sums_are_numpys():
             assert _close(a, b)
         zero = np.zeros(len(w))
         assert _close(f, asm.internal_force(res.sigma_N, res.sigma_T, zero))
+        assert (elastic_energy(system, res.state).tobytes()
+                == elastic_energy_reference(system, res.state).tobytes())
         account(e_c, system, Committed(q, 0.0, f, res.state), q_old, 0.0, f_old, f_hat)
         _book_dissipation(e_np, system, _point_work(w, system.state, res.state), res.state)
         assert _close(e_np.tension, e_c.tension, 1e-10)

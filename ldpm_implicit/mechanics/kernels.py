@@ -81,6 +81,27 @@ def book_step(w, E0, Ed, ET, old_eN, old_eT, old_sN, old_sT, eN, eT, sN, sT, yie
 
 
 @njit(cache=True)
+def stored_into(w, E0, Ed, ET, eN, sN, sT, yielded, out):  # pragma: no cover - compiled
+    """energy.elastic_energy's per-point stored energy into ``out``, as book_step has it
+    (numpy's 0.04 ms a call: ~900 calls a speed run)."""
+    for i in range(w.shape[0]):
+        EN = Ed if (yielded[i] and eN[i] <= 0.0) else E0
+        out[i] = 0.5 * w[i] * (sN[i] ** 2 / EN + sT[i] ** 2 / ET)
+
+
+@njit(cache=True)
+def floor_diagonals(S, inner, least_N, least_T):  # pragma: no cover - compiled
+    """implex_law.linear_law's least stiffness: S[i, 0, 0] and S[i, 1, 1] raised to least_N
+    and least_T at the ``inner`` points, as np.maximum(..., where=inner) (a NaN stays)."""
+    for i in range(S.shape[0]):
+        if inner[i]:
+            if S[i, 0, 0] < least_N:
+                S[i, 0, 0] = least_N
+            if S[i, 1, 1] < least_T:
+                S[i, 1, 1] = least_T
+
+
+@njit(cache=True)
 def extrapolate_into(e, d, dp, steady, r, growth, out):  # pragma: no cover - compiled
     """implex_law.extrapolated's sum for one strain component (e_n, its last two increments
     d and dp, ``steady``: the points whose increments point the same way) into ``out``:

@@ -86,6 +86,18 @@ def _book_dissipation(energy: Energy, system: System, work, new) -> None:
 
 def elastic_energy(system: System, state) -> np.ndarray:
     """Stored energy per point (N mm per mm thickness) of ``state``."""
+    from ..mechanics.kernels import stored_into
+
+    p = system.model.params
+    w = system.model.kin.weight[system.points]
+    out = np.empty(len(w))
+    stored_into(w, p.E0, p.Ed_ratio * p.E0, p.alpha * p.E0, state.eps_N, state.sigma_N,
+                state.sigma_T, state.yielded, out)
+    return out
+
+
+def elastic_energy_reference(system: System, state) -> np.ndarray:
+    """``elastic_energy`` in numpy (the compiled loop's oracle, tests/test_law_kernel.py)."""
     p = system.model.params
     w = system.model.kin.weight[system.points]
     EN = np.where(state.yielded & (state.eps_N <= 0), p.Ed_ratio * p.E0, p.E0)

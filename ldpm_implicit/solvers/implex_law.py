@@ -106,11 +106,12 @@ def linear_law(system: System, eps_star, min_stiffness: float = 0.0, chord=None,
         # 1e-3). The matrix only: the law, and so every check, is untouched. 1e-3 E0 sent
         # a 40 x 80 mm specimen onto its brittle branch at one target and not at the
         # halved one (tests/test_schemes.py); 3e-4 E0 did not
-        # (in place on the diagonals' views: the masked gathers and scatters took 0.1 ms)
-        inner = ~model.platen_point[pts]
-        for k, least in ((0, min_stiffness * p.E0), (1, min_stiffness * a * p.E0)):
-            diagonal = S[:, k, k]
-            np.maximum(diagonal, least, out=diagonal, where=inner)
+        # (in place, compiled: numpy's masked gathers and scatters took 0.1 ms, its
+        # np.maximum(..., where=) on the diagonals' views 15 us)
+        from ..mechanics.kernels import floor_diagonals
+
+        floor_diagonals(S, ~model.platen_point[pts], min_stiffness * p.E0,
+                        min_stiffness * a * p.E0)
     return s0, S
 
 
