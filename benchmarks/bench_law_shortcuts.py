@@ -1,8 +1,9 @@
 """The facet law kernel's shortcuts (law_kernel.py: a tension point under the least strength
 without its boundary's transcendental functions, a compression point within sigma_s without
-friction's exp), paired within one run: every law evaluation of the run is timed with the
-shortcuts on or off in turn (their constants [20] and [21] zeroed), which changes no number
-and so not the path. The paper circles specimen at SCALE x its sides (frictionless platens,
+friction's exp, (30) without its powers at n_t = 1), paired within one run: every law
+evaluation through model.evaluate (not account_path's compiled increments) is timed with
+the shortcuts on or off in turn (their constants [20], [21] and [22] zeroed), which changes
+no number and so not the path. The paper circles specimen at SCALE x its sides (frictionless platens,
 lateral control): explicit dynamics to 0.9 x its peak after it, IMPL-EX to 20 % post-peak.
 Prints the median call with and without, and the summed time's ratio.
 Run: .venv/bin/python benchmarks/bench_law_shortcuts.py [--scale 1] [--scheme implex]
@@ -44,7 +45,7 @@ def main() -> None:
         turn[0] = not turn[0]
         if not turn[0]:                       # every other call without the shortcuts
             c = c.copy()
-            c[20] = c[21] = 0.0
+            c[20] = c[21] = c[22] = 0.0
         t = time.perf_counter()
         inner(c, *rest)
         spent[turn[0]].append(time.perf_counter() - t)
