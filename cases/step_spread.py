@@ -1,0 +1,172 @@
+"""The power study's measures against IMPL-EX's step (docs/results.md, "The step spread"):
+the first seeds of the power study's six families at its settings, and again with the step
+control divided by K (the targets and the longest step over K, as tests/test_schemes.py and
+benchmarks/bench_final_drop.py divide it), each set a study of its own folder.
+
+For every measure, as the power study's rounding spread has it: the largest shift of a
+family mean against the half-width of that mean's 95 % interval over the same seeds (a
+measure the step moves by more than that cannot be decided on at this step). For the
+comparisons of findings (ii) and (iii): the relative difference of the family means at the
+default step and at K, with their 95 % bootstrap intervals (the power study's ``interval``).
+Both sets use the same seeds and code, so what differs between them is the step alone.
+
+Run (resumable: a rerun skips the specimens done):
+    .venv/bin/python cases/step_spread.py out/step_spread [--divide 4] [--seeds 10]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "cases"))
+
+from power_study import (  # noqa: E402
+    ALIKE,
+    CANDIDATES,
+    ELONGATION,
+    ENERGY,
+    MILDNESS,
+    STUDY,
+    _study_file,
+    commit,
+    interval,
+    specimens,
+    values,
+)
+
+from ldpm_implicit.errors import CaseError  # noqa: E402
+from ldpm_implicit.solvers.implex_settings import Settings  # noqa: E402
+from ldpm_implicit.studies import read_study, study  # noqa: E402
+from ldpm_implicit.tomltable import load_toml  # noqa: E402
+
+
+def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
+    """The power study's families at ``seeds`` with the step control over ``k`` (1: its
+    own settings) in out/K<k>: their runs (power_study.specimens) and the wall time."""
+    base = load_toml(STUDY)
+    if k != 1:
+        ix = Settings()
+        over = base.setdefault("overrides", {}).setdefault("solver", {})
+        over.setdefault("implex", {}).update(
+            target=ix.target / k, softening_target=ix.softening_target / k,
+            max_growth=ix.max_growth / k)
+    folder = out / f"K{k:g}"
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    study(_study_file(folder, base, seeds, f"K{k:g}"), folder, progress=True)
+    return specimens(folder, read_study(STUDY).families, seeds), time.perf_counter() - t0
+
+
+def spread(default: dict, divided: dict, families) -> dict:
+    """Each measure's largest family-mean shift from ``default`` to ``divided`` over the
+    half-width of that mean's 95 % interval at the default step."""
+    from scipy.stats import bootstrap
+
+    out = {}
+    for key in ("peak_stress",) + CANDIDATES:
+        worst = []
+        for fam in families:
+            a, b = values(default, fam, key), values(divided, fam, key)
+            if a.size < 3 or b.size < 3:
+                continue
+            ci = bootstrap((a,), np.mean, n_resamples=9999, confidence_level=0.95,
+                           random_state=np.random.default_rng(0)).confidence_interval
+            half = 0.5 * (ci.high - ci.low)
+            worst.append((abs(b.mean() - a.mean()) / half, fam, float(a.mean()),
+                          float(b.mean()), float(half)))
+        if worst:
+            ratio, fam, mean_a, mean_b, half = max(worst)
+            out[key] = {"worst_family": fam, "mean_default": mean_a, "mean_divided": mean_b,
+                        "half_width_95": half, "shift_over_half_width": ratio,
+                        "stable": bool(ratio < 1.0)}
+    return out
+
+
+def differences(default: dict, divided: dict) -> list[dict]:
+    """Findings (ii) and (iii)'s comparisons at both steps: the relative difference of the
+    family means and its 95 % interval."""
+    rows = []
+    for finding, key, pairs in (("ii", ENERGY, ELONGATION), ("ii", MILDNESS, ELONGATION),
+                                ("iii", ENERGY, ALIKE)):
+        for a, b in pairs:
+            row = {"finding": finding, "measure": key, "first": a, "second": b}
+            for name, runs in (("default", default), ("divided", divided)):
+                est, lo, hi = interval(values(runs, a, key), values(runs, b, key), 0.95)
+                row[name] = {"difference": est, "interval_95": [lo, hi]}
+            rows.append(row)
+    return rows
+
+
+def _pct(x: float) -> str:
+    return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
+
+
+def report(k: float, n: int, spread_: dict, rows: list[dict], walls: dict) -> str:
+    """The two Markdown tables."""
+    lines = [f"Seeds 1–{n} of each family at the power study's settings and with the step "
+             f"control / {k:g}; studies of {walls[1]:.0f} s and {walls[k]:.0f} s on this "
+             f"machine, code of {commit()}.", "",
+             f"| measure | worst family | its mean, default | its mean, step / {k:g} | "
+             "95 % half-width (default) | shift / half-width | decided on |",
+             "|---|---|---|---|---|---|---|"]
+    for key, s in spread_.items():
+        lines.append(f"| {key} | {s['worst_family']} | {s['mean_default']:.4g} | "
+                     f"{s['mean_divided']:.4g} | {s['half_width_95']:.4g} | "
+                     f"{s['shift_over_half_width']:.2f} | "
+                     f"{'yes' if s['stable'] else 'no: the step moves it'} |")
+    lines += ["", f"| finding | measure | second vs first | default: difference (95 %) | "
+                  f"step / {k:g}: difference (95 %) |", "|---|---|---|---|---|"]
+    for r in rows:
+        cells = []
+        for name in ("default", "divided"):
+            d = r[name]
+            lo, hi = d["interval_95"]
+            cells.append(f"{_pct(d['difference'])} ({_pct(lo)} … {_pct(hi)})")
+        lines.append(f"| ({r['finding']}) | {r['measure']} | {r['second']} vs {r['first']} | "
+                     f"{cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("out", type=Path)
+    p.add_argument("--divide", type=float, default=4.0, help="K > 1 (default 4)")
+    p.add_argument("--seeds", type=int, default=10, help="seeds 1..N a family, N >= 3")
+    args = p.parse_args()
+    try:
+        if not args.divide > 1:
+            raise CaseError(f"--divide = {args.divide:g}: must be > 1")
+        if args.seeds < 3:
+            raise CaseError(f"--seeds = {args.seeds}: must be >= 3 (the intervals need 3)")
+    except CaseError as err:
+        sys.exit(f"step_spread: {err}")
+    commit()
+    seeds = list(range(1, args.seeds + 1))
+    runs, walls = {}, {}
+    try:
+        for k in (1.0, args.divide):
+            runs[k], walls[k] = run_set(args.out, k, seeds)
+    except KeyboardInterrupt:
+        print("step_spread: interrupted; the same command resumes it", file=sys.stderr)
+        sys.exit(4)
+    families = read_study(STUDY).families
+    spread_ = spread(runs[1.0], runs[args.divide], families)
+    rows = differences(runs[1.0], runs[args.divide])
+    (args.out / "step_spread.json").write_text(json.dumps(
+        {"commit": commit(), "divide": args.divide, "seeds": seeds, "wall_s": walls,
+         "spread": spread_, "comparisons": rows,
+         "specimens": {f"K{k:g}": {f: len(v) for f, v in r.items()} for k, r in runs.items()}},
+        indent=1) + "\n")
+    print(report(args.divide, args.seeds, spread_, rows, walls))
+
+
+if __name__ == "__main__":
+    main()
