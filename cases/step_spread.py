@@ -48,9 +48,9 @@ from ldpm_implicit.studies import read_study, study  # noqa: E402
 from ldpm_implicit.tomltable import load_toml  # noqa: E402
 
 
-def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
-    """The power study's families at ``seeds`` with the step control over ``k`` (1: its
-    own settings) in out/K<k>: their runs (power_study.specimens) and the wall time."""
+def step_study_file(out: Path, k: float, seeds: list[int]) -> Path:
+    """The study file of the power study's families at ``seeds`` with the step control over
+    ``k`` (1: its own settings), in out/K<k>."""
     base = load_toml(STUDY)
     if k != 1:
         ix = Settings()
@@ -60,9 +60,16 @@ def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
             max_growth=ix.max_growth / k)
     folder = out / f"K{k:g}"
     folder.mkdir(parents=True, exist_ok=True)
+    return _study_file(folder, base, seeds, f"K{k:g}")
+
+
+def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
+    """``step_study_file``'s study: its runs (power_study.specimens) and its wall time."""
+    path = step_study_file(out, k, seeds)
     t0 = time.perf_counter()
-    study(_study_file(folder, base, seeds, f"K{k:g}"), folder, progress=True)
-    return specimens(folder, read_study(STUDY).families, seeds), time.perf_counter() - t0
+    study(path, path.parents[1], progress=True)
+    return (specimens(path.parents[1], read_study(STUDY).families, seeds),
+            time.perf_counter() - t0)
 
 
 def spread(default: dict, divided: dict, families) -> dict:
@@ -99,7 +106,9 @@ def differences(default: dict, divided: dict) -> list[dict]:
         for a, b in pairs:
             row = {"finding": finding, "measure": key, "first": a, "second": b}
             for name, runs in (("default", default), ("divided", divided)):
-                est, lo, hi = interval(values(runs, a, key), values(runs, b, key), 0.95)
+                va, vb = values(runs, a, key), values(runs, b, key)
+                est, lo, hi = (interval(va, vb, 0.95) if va.size and vb.size
+                               else (np.nan, np.nan, np.nan))
                 row[name] = {"difference": est, "interval_95": [lo, hi]}
             rows.append(row)
     return rows
