@@ -15,19 +15,19 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from ldpm_implicit.config import Case  # noqa: E402
-from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
+from bench_schemes import specimen  # noqa: E402
+
 from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
-from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
-from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 VARIANTS = {"iterate3": {}, "step3": {"corrections_matrix": "step"},
             "step6": {"corrections_matrix": "step", "corrections": 6},
@@ -47,18 +47,13 @@ def main() -> None:
     names = args.variants.split(",")
     sums = {name: {"steps": 0, "matrices": 0, "wall_s": 0.0} for name in names}
     for family in args.families.split(","):
-        case = Case.load(ROOT / "cases" / f"paper_{family}.toml",
-                         {"loading.kind": "compression", "loading.platens": "frictionless",
-                          "specimen.width": 150.0 * args.scale,
-                          "specimen.height": 300.0 * args.scale})
-        lattice = tessellate(case, generate_mesostructure(case)[0])
+        case, lattice, base = specimen(family, args.scale)
+        settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05,
+                           max_wall_time=args.cap or float("inf"))
         for name in names:
             problem = path_problem(case, lattice)
             t0 = time.perf_counter()
-            res = follow_path(problem, PathSettings(control="indirect", stop_post_peak=0.2,
-                                                    max_steps=20000, max_lateral_strain=0.05,
-                                                    max_wall_time=args.cap or float("inf")),
-                              implex.Settings(**VARIANTS[name]))
+            res = follow_path(problem, settings, implex.Settings(**VARIANTS[name]))
             wall = time.perf_counter() - t0
             problem.destroy()
             s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.2)

@@ -3,8 +3,9 @@ without its boundary's transcendental functions, a compression point within sigm
 friction's exp, (30) without its powers at n_t = 1), paired within one run: every law
 evaluation through model.evaluate (not account_path's compiled increments) is timed with
 the shortcuts on or off in turn (their constants [20], [21] and [22] zeroed), which changes
-no number and so not the path. The paper circles specimen at SCALE x its sides (frictionless platens,
-lateral control): explicit dynamics to 0.9 x its peak after it, IMPL-EX to 20 % post-peak.
+no number and so not the path. The paper circles specimen at SCALE x its sides
+(frictionless platens, lateral control): explicit dynamics to 0.9 x its peak after it,
+IMPL-EX to 20 % post-peak.
 Prints the median call with and without, and the summed time's ratio.
 Run: .venv/bin/python benchmarks/bench_law_shortcuts.py [--scale 1] [--scheme implex]
 """
