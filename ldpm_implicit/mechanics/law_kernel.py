@@ -12,8 +12,8 @@ tangent and asserts that they agree. Shortcuts skip work whose result is known: 
 point without a tangent under the least strength of any direction (its boundary's
 transcendental functions), a compression point within sigma_s (friction's exp), and (30)'s
 two powers at n_t = 1; the same test file checks them against the kernel without them, to
-the bit (the first two take 13-15 % off the law's time in an explicit run, 2-6 % in an
-IMPL-EX run: bench_law_shortcuts.py). ``path_work`` is energy.account_path's loop of law
+the bit (together they take 16-18 % off the law's time in an explicit run, 6 % in an IMPL-EX
+run: bench_law_shortcuts.py, docs/solvers.md). ``path_work`` is energy.account_path's loop of law
 increments. The equation numbers are facet_law.py's.
 """
 
