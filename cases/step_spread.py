@@ -118,11 +118,17 @@ def _pct(x: float) -> str:
     return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
 
 
-def report(k: float, n: int, spread_: dict, rows: list[dict], walls: dict) -> str:
+def specimen_time(runs: dict) -> float:
+    """The specimens' own wall times summed (s): a set's cost, however many invocations
+    its study took."""
+    return float(sum(r.get("wall_time_s") or 0.0 for v in runs.values() for r in v))
+
+
+def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict) -> str:
     """The two Markdown tables."""
     lines = [f"Seeds 1–{n} of each family at the power study's settings and with the step "
-             f"control / {k:g}; studies of {walls[1]:.0f} s and {walls[k]:.0f} s on this "
-             f"machine, code of {commit()}.", "",
+             f"control / {k:g}; the specimens' own wall times sum to {times[1]:.0f} s and "
+             f"{times[k]:.0f} s; this invocation's code {commit()}.", "",
              f"| measure | worst family | its mean, default | its mean, step / {k:g} | "
              "95 % half-width (default) | shift / half-width | decided on |",
              "|---|---|---|---|---|---|---|"]
@@ -169,12 +175,15 @@ def main() -> None:
     families = read_study(STUDY).families
     spread_ = spread(runs[1.0], runs[args.divide], families)
     rows = differences(runs[1.0], runs[args.divide])
-    (args.out / "step_spread.json").write_text(json.dumps(
-        {"commit": commit(), "divide": args.divide, "seeds": seeds, "wall_s": walls,
+    times = {k: specimen_time(r) for k, r in runs.items()}
+    (args.out / f"step_spread_K{args.divide:g}.json").write_text(json.dumps(
+        {"commit": commit(), "divide": args.divide, "seeds": seeds,
+         "study_wall_s": {f"K{k:g}": w for k, w in walls.items()},
+         "specimen_time_s": {f"K{k:g}": t for k, t in times.items()},
          "spread": spread_, "comparisons": rows,
          "specimens": {f"K{k:g}": {f: len(v) for f, v in r.items()} for k, r in runs.items()}},
         indent=1) + "\n")
-    print(report(args.divide, args.seeds, spread_, rows, walls))
+    print(report(args.divide, args.seeds, spread_, rows, times))
 
 
 if __name__ == "__main__":
