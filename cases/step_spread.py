@@ -124,8 +124,24 @@ def specimen_time(runs: dict) -> float:
     return float(sum(r.get("wall_time_s") or 0.0 for v in runs.values() for r in v))
 
 
-def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict) -> str:
-    """The two Markdown tables."""
+def family_means(default: dict, divided: dict, k: float) -> list[str]:
+    """Finding (ii)'s two measures, each family's mean and count at both steps: a
+    Markdown table's lines."""
+    lines = [f"| family | {ENERGY}, default | step / {k:g} | {MILDNESS}, default | "
+             f"step / {k:g} |", "|---|---|---|---|---|"]
+    for fam in default:
+        cells = []
+        for key, fmt in ((ENERGY, ".1f"), (MILDNESS, ".3f")):
+            for runs in (default, divided):
+                v = values(runs, fam, key)
+                cells.append(f"{v.mean():{fmt}} ({v.size})" if v.size else "–")
+        lines.append(f"| {fam} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict,
+           means: list[str]) -> str:
+    """The three Markdown tables."""
     lines = [f"Seeds 1–{n} of each family at the power study's settings and with the step "
              f"control / {k:g}; the specimens' own wall times sum to {times[1]:.0f} s and "
              f"{times[k]:.0f} s; this invocation's code {commit()}.", "",
@@ -147,7 +163,7 @@ def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict) -> st
             cells.append(f"{_pct(d['difference'])} ({_pct(lo)} … {_pct(hi)})")
         lines.append(f"| ({r['finding']}) | {r['measure']} | {r['second']} vs {r['first']} | "
                      f"{cells[0]} | {cells[1]} |")
-    return "\n".join(lines)
+    return "\n".join(lines + [""] + means)
 
 
 def main() -> None:
@@ -183,7 +199,8 @@ def main() -> None:
          "spread": spread_, "comparisons": rows,
          "specimens": {f"K{k:g}": {f: len(v) for f, v in r.items()} for k, r in runs.items()}},
         indent=1) + "\n")
-    print(report(args.divide, args.seeds, spread_, rows, times))
+    means = family_means(runs[1.0], runs[args.divide], args.divide)
+    print(report(args.divide, args.seeds, spread_, rows, times, means))
 
 
 if __name__ == "__main__":
