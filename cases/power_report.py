@@ -99,16 +99,22 @@ def _pct(x: float) -> str:
     return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
 
 
-def markdown(runs, rows, record, spread, head: str) -> str:
-    """``record``: every invocation's rounds (rounds.jsonl)."""
+def markdown(runs, rows, record, spread, head: str, divide: float = 1.0) -> str:
+    """``record``: every invocation's rounds (rounds.jsonl); ``divide``: the step control's
+    divisor the runs took (1: the default step)."""
     fams = list(runs)
     n = {f: len(runs[f]) for f in fams}
     ran = sum(r["ran"] for r in record)
     wall = sum(r["wall_s"] for r in record)
     total = sum(r.get("wall_time_s") or 0.0 for f in fams for r in runs[f])
     level = rows[0]["level"] if rows else np.nan
-    lines = [BEGIN, "", f"## Deciding the findings: the power study (commit {head})", "",
-             "`.venv/bin/python cases/power_study.py out/power --docs` (the rule in its "
+    finer = "" if divide == 1 else f", IMPL-EX's step control / {divide:g}"
+    command = ("out/power --docs" if divide == 1 else
+               f"out/power_K{divide:g} --divide {divide:g}")
+    # (a --divide run's section goes to its folder only: no markers, its figures there)
+    lines = ([BEGIN, ""] if divide == 1 else []) + [
+             f"## Deciding the findings: the power study (commit {head}{finer})", "",
+             f"`.venv/bin/python cases/power_study.py {command}` (the rule in its "
              "docstring and below; resumable). Specimens a family: "
              + ", ".join(f"{f} {n[f]}" for f in fams)
              + f". {ran} specimens run (the rounding reruns included) in "
@@ -156,22 +162,24 @@ def markdown(runs, rows, record, spread, head: str) -> str:
                      f"{r['first']} | {r['n'][1]}/{r['n'][0]} | {_pct(r['difference'])} | "
                      f"{_pct(r['interval'][0])} … {_pct(r['interval'][1])} | "
                      f"{_pct(r['interval_95'][0])} … {_pct(r['interval_95'][1])} | {v} |")
-    lines += ["", "![each family's distribution, mean and 95 % interval of the mean]"
-              "(figures/power_distributions.png)",
-              "![mean stiff-machine envelopes with 95 % bands](figures/power_mean_curves.png)",
-              "", END]
+    if divide == 1:
+        lines += ["", "![each family's distribution, mean and 95 % interval of the mean]"
+                  "(figures/power_distributions.png)",
+                  "![mean stiff-machine envelopes with 95 % bands]"
+                  "(figures/power_mean_curves.png)", "", END]
     return "\n".join(lines) + "\n"
 
 
-def write_outputs(out: Path, runs, rows, spread, docs: bool) -> None:
+def write_outputs(out: Path, runs, rows, spread, docs: bool, divide: float = 1.0) -> None:
     record = [json.loads(ln) for ln in (out / "rounds.jsonl").read_text().splitlines() if ln]
     head = commit()
     figures = _figures(out, runs)
     (out / "power.json").write_text(json.dumps(
-        {"commit": head, "families": list(read_study(STUDY).families), "rounds": record,
+        {"commit": head, "divide": divide, "families": list(read_study(STUDY).families),
+         "rounds": record,
          "comparisons": rows, "rounding": spread, "specimens": runs},
         indent=1, default=float) + "\n")
-    text = markdown(runs, rows, record, spread, head)
+    text = markdown(runs, rows, record, spread, head, divide)
     (out / "power.md").write_text(text)
     print(text)
     if docs:

@@ -17,8 +17,10 @@ target multiplied by 1 + 1e-12 (a rounding-level change, as benchmarks/bench_rou
 a measure is decided on only if each family's mean moves by less than the half-width of the
 95 % interval of that mean over the same seeds.
 
-Run (resumable: a rerun continues the rounds from the specimens done):
+Run (resumable: a rerun continues the rounds from the specimens done; ``--divide K``: IMPL-EX's
+step control over K, the rule's test at a finer step, into a folder of its own):
     .venv/bin/python cases/power_study.py out/power [--docs] [--scheduler tcp://HOST:PORT]
+    [--divide K]
 """
 
 from __future__ import annotations
@@ -59,6 +61,20 @@ FINDINGS = (("i", "peak_stress", ELONGATION, "lower"),
             ("ii", MILDNESS, ELONGATION, "higher"),
             ("iii", "peak_stress", ALIKE, "alike"),
             ("iii", ENERGY, ALIKE, "alike"))
+
+
+def step_overrides(base: dict, k: float) -> dict:
+    """The study file's data with IMPL-EX's step control divided by ``k`` (its targets and
+    longest step over k, as tests/test_schemes.py halves them; 1: unchanged)."""
+    if k != 1:
+        from ldpm_implicit.solvers.implex_settings import Settings
+
+        ix = Settings()
+        over = base.setdefault("overrides", {}).setdefault("solver", {})
+        over.setdefault("implex", {}).update(
+            target=ix.target / k, softening_target=ix.softening_target / k,
+            max_growth=ix.max_growth / k)
+    return base
 
 
 def specimens(out: Path, families, seeds) -> dict[str, list[dict]]:
@@ -136,11 +152,12 @@ def comparisons(runs, looks: int) -> list[dict]:
     return rows
 
 
-def run_rounds(out: Path, scheduler: str | None) -> tuple[dict, list[dict], list[dict]]:
-    """The rounds of the rule; returns the study's runs, the last look's comparisons and the
-    rounds' record (seeds, specimens run, wall time)."""
+def run_rounds(out: Path, scheduler: str | None, divide: float = 1.0
+               ) -> tuple[dict, list[dict], list[dict]]:
+    """The rounds of the rule (the step control over ``divide``); returns the study's runs,
+    the last look's comparisons and the rounds' record (seeds, specimens run, wall time)."""
     spec = read_study(STUDY)
-    base = load_toml(STUDY)
+    base = step_overrides(load_toml(STUDY), divide)
     looks = len(spec.seeds) // ROUND
     record, runs, rows = [], {}, []
     for k in range(1, looks + 1):
@@ -151,7 +168,7 @@ def run_rounds(out: Path, scheduler: str | None) -> tuple[dict, list[dict], list
         record.append({"round": k, "seeds": len(seeds), "ran": res.ran,
                        "wall_s": time.perf_counter() - t0, "failed": res.failed})
         with (out / "rounds.jsonl").open("a") as fh:      # every invocation's rounds kept
-            fh.write(json.dumps({**record[-1], "commit": commit()}) + "\n")
+            fh.write(json.dumps({**record[-1], "commit": commit(), "divide": divide}) + "\n")
         runs = specimens(out, spec.families, seeds)
         rows = comparisons(runs, looks)
         open_ = [r for r in rows if r["verdict"] == "undecided"]
@@ -182,16 +199,18 @@ def _study_file(out: Path, base: dict, seeds: list[int], name: str) -> Path:
     return path
 
 
-def rounding_spread(out: Path, scheduler: str | None, runs) -> dict:
-    """ROUNDING_SEEDS again with the error target x (1 + PERTURBATION): each measure's
-    largest family-mean shift against the half-width of that mean's 95 % interval."""
+def rounding_spread(out: Path, scheduler: str | None, runs, divide: float = 1.0) -> dict:
+    """ROUNDING_SEEDS again with the error target x (1 + PERTURBATION) (the step control
+    over ``divide``, as the rounds have it): each measure's largest family-mean shift
+    against the half-width of that mean's 95 % interval."""
     from scipy.stats import bootstrap
 
     from ldpm_implicit.solvers.implex_settings import Settings
 
-    base = load_toml(STUDY)
+    base = step_overrides(load_toml(STUDY), divide)
     over = base.setdefault("overrides", {}).setdefault("solver", {})
-    over.setdefault("implex", {})["target"] = Settings().target * (1 + PERTURBATION)
+    over.setdefault("implex", {})["target"] = (Settings().target / divide
+                                               * (1 + PERTURBATION))
     folder = out / "rounding"
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
@@ -200,7 +219,8 @@ def rounding_spread(out: Path, scheduler: str | None, runs) -> dict:
     with (out / "rounds.jsonl").open("a") as fh:
         fh.write(json.dumps({"round": "rounding", "seeds": len(ROUNDING_SEEDS),
                              "ran": res.ran, "wall_s": time.perf_counter() - t0,
-                             "failed": res.failed, "commit": commit()}) + "\n")
+                             "failed": res.failed, "commit": commit(),
+                             "divide": divide}) + "\n")
     families = read_study(STUDY).families
     other = specimens(folder, families, ROUNDING_SEEDS)
     same = {f: [r for r in runs.get(f, []) if r["seed"] in ROUNDING_SEEDS] for f in families}
@@ -228,17 +248,24 @@ def main() -> None:
     p.add_argument("out", type=Path)
     p.add_argument("--docs", action="store_true", help="write docs/results.md's section")
     p.add_argument("--scheduler", help="a Dask scheduler's address (tcp://HOST:PORT)")
+    p.add_argument("--divide", type=float, default=1.0,
+                   help="IMPL-EX's step control over K >= 1 (its own folder: OUT is K's)")
     args = p.parse_args()
+    if not args.divide >= 1:
+        sys.exit(f"power study: --divide = {args.divide:g}: must be >= 1")
+    if args.docs and args.divide != 1:
+        sys.exit("power study: --docs writes the default step's section of docs/results.md; "
+                 "a --divide run's is OUT/power.md")
     commit()
     try:
-        runs, rows, _ = run_rounds(args.out, args.scheduler)
-        spread = rounding_spread(args.out, args.scheduler, runs)
+        runs, rows, _ = run_rounds(args.out, args.scheduler, args.divide)
+        spread = rounding_spread(args.out, args.scheduler, runs, args.divide)
     except KeyboardInterrupt:
         print("power study: interrupted; the same command resumes it", file=sys.stderr)
         sys.exit(4)
     from power_report import write_outputs  # the figures and the markdown
 
-    write_outputs(args.out, runs, rows, spread, args.docs)
+    write_outputs(args.out, runs, rows, spread, args.docs, args.divide)
 
 
 if __name__ == "__main__":

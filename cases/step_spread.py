@@ -39,11 +39,11 @@ from power_study import (  # noqa: E402
     commit,
     interval,
     specimens,
+    step_overrides,
     values,
 )
 
 from ldpm_implicit.errors import CaseError  # noqa: E402
-from ldpm_implicit.solvers.implex_settings import Settings  # noqa: E402
 from ldpm_implicit.studies import read_study, study  # noqa: E402
 from ldpm_implicit.tomltable import load_toml  # noqa: E402
 
@@ -51,16 +51,9 @@ from ldpm_implicit.tomltable import load_toml  # noqa: E402
 def step_study_file(out: Path, k: float, seeds: list[int]) -> Path:
     """The study file of the power study's families at ``seeds`` with the step control over
     ``k`` (1: its own settings), in out/K<k>."""
-    base = load_toml(STUDY)
-    if k != 1:
-        ix = Settings()
-        over = base.setdefault("overrides", {}).setdefault("solver", {})
-        over.setdefault("implex", {}).update(
-            target=ix.target / k, softening_target=ix.softening_target / k,
-            max_growth=ix.max_growth / k)
     folder = out / f"K{k:g}"
     folder.mkdir(parents=True, exist_ok=True)
-    return _study_file(folder, base, seeds, f"K{k:g}")
+    return _study_file(folder, step_overrides(load_toml(STUDY), k), seeds, f"K{k:g}")
 
 
 def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:

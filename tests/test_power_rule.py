@@ -33,3 +33,26 @@ def test_the_interval_excludes_zero_for_separated_families_and_includes_it_for_o
     ("higher", np.nan, np.nan, "undecided")])
 def test_verdicts(direction, lo, hi, expect):
     assert power_study.verdict(direction, lo, hi) == expect
+
+
+def test_a_finer_step_runs_section_names_its_step_and_leaves_the_docs_markers_out():
+    """power_report.markdown of a --divide run: its title and command name the step control's
+    divisor, and it carries no docs/results.md markers (a --divide run's section is its
+    folder's, so that --docs never takes it for the default step's)."""
+    import power_report
+
+    rng = np.random.default_rng(2)
+    families = ("circles", "ellipses_2", "ellipses_3", "squares", "rectangles_2",
+                "rectangles_3")
+    runs = {f: [{"seed": s, "peak_stress": 25.0 + rng.normal(),
+                 **{k: 1.0 + rng.random() for k in power_study.CANDIDATES}}
+                for s in range(1, 6)] for f in families}
+    rows = power_study.comparisons(runs, 8)
+    record = [{"round": 1, "ran": 30, "wall_s": 60.0}]
+    default = power_report.markdown(runs, rows, record, {}, "abc1234")
+    finer = power_report.markdown(runs, rows, record, {}, "abc1234", divide=4.0)
+    assert default.startswith(power_report.BEGIN) and power_report.END in default
+    assert power_report.BEGIN not in finer and power_report.END not in finer
+    assert "(commit abc1234, IMPL-EX's step control / 4)" in finer
+    assert "power_study.py out/power_K4 --divide 4`" in finer
+    assert "step control" not in default.splitlines()[2]
