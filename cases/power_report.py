@@ -9,7 +9,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from power_study import CANDIDATES, ENERGY, MILDNESS, ROOT, ROUNDING_SEEDS, STUDY, commit, values
+from power_study import CANDIDATES, ENERGY, MILDNESS, ROOT, ROUNDING_SEEDS, STUDY, values
 
 from ldpm_implicit.io.curves import read_curve
 from ldpm_implicit.io.study_outputs import stiff_machine_curve
@@ -170,9 +170,19 @@ def markdown(runs, rows, record, spread, head: str, divide: float = 1.0) -> str:
     return "\n".join(lines) + "\n"
 
 
+def run_commits(record) -> str:
+    """The commits the rounds that ran specimens ran on (rounds.jsonl's, in order, each once;
+    "unknown" where a round has none): the code of the study's numbers, not the HEAD at the
+    report's time (a resumed invocation that ran nothing adds none)."""
+    ran = (r.get("commit") or "unknown" for r in record if r.get("ran", 1))
+    return ", ".join(dict.fromkeys(ran)) or "unknown"
+
+
 def write_outputs(out: Path, runs, rows, spread, docs: bool, divide: float = 1.0) -> None:
     record = [json.loads(ln) for ln in (out / "rounds.jsonl").read_text().splitlines() if ln]
-    head = commit()
+    # (this module's power_study is not the running __main__: its commit() would read HEAD
+    # anew at the end, a later commit than the runs' if one landed meanwhile)
+    head = run_commits(record)
     figures = _figures(out, runs)
     (out / "power.json").write_text(json.dumps(
         {"commit": head, "divide": divide, "families": list(read_study(STUDY).families),

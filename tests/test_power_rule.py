@@ -56,3 +56,17 @@ def test_a_finer_step_runs_section_names_its_step_and_leaves_the_docs_markers_ou
     assert "(commit abc1234, IMPL-EX's step control / 4)" in finer
     assert "power_study.py out/power_K4 --divide 4`" in finer
     assert "step control" not in default.splitlines()[2]
+
+
+def test_the_report_names_the_commits_the_rounds_ran_on():
+    """power_report.run_commits: the rounds' own commits, each once in order (a study resumed
+    on newer code names both; an invocation that ran nothing, neither), not the HEAD when the
+    report is written."""
+    import power_report
+
+    record = [{"round": 1, "ran": 30, "commit": "aaa1111"},
+              {"round": 2, "ran": 30, "commit": "aaa1111"},
+              {"round": 3, "ran": 12, "commit": "bbb2222"}, {"round": "rounding", "ran": 60},
+              {"round": 3, "ran": 0, "commit": "ccc3333"}]
+    assert power_report.run_commits(record) == "aaa1111, bbb2222, unknown"
+    assert power_report.run_commits([]) == "unknown"
