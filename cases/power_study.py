@@ -202,9 +202,7 @@ def _study_file(out: Path, base: dict, seeds: list[int], name: str) -> Path:
 def rounding_spread(out: Path, scheduler: str | None, runs, divide: float = 1.0) -> dict:
     """ROUNDING_SEEDS again with the error target x (1 + PERTURBATION) (the step control
     over ``divide``, as the rounds have it): each measure's largest family-mean shift
-    against the half-width of that mean's 95 % interval."""
-    from scipy.stats import bootstrap
-
+    against the half-width of that mean's 95 % interval (``mean_shifts``)."""
     from ldpm_implicit.solvers.implex_settings import Settings
 
     base = step_overrides(load_toml(STUDY), divide)
@@ -224,23 +222,36 @@ def rounding_spread(out: Path, scheduler: str | None, runs, divide: float = 1.0)
     families = read_study(STUDY).families
     other = specimens(folder, families, ROUNDING_SEEDS)
     same = {f: [r for r in runs.get(f, []) if r["seed"] in ROUNDING_SEEDS] for f in families}
-    out_: dict = {}
+    return mean_shifts(same, other, families)
+
+
+def mean_shifts(reference: dict, other: dict, families) -> dict:
+    """Each measure's largest shift of a family mean from ``reference`` to ``other`` (runs
+    of the same seeds) over the half-width of the reference mean's 95 % interval: the
+    rounding spread's test, and step_spread's with the step in place of the rounding (a
+    measure is ``stable`` under the change below 1; families with fewer than 3 values are
+    left out, a measure without any family too)."""
+    from scipy.stats import bootstrap
+
+    out: dict = {}
     for key in ("peak_stress",) + CANDIDATES:
         worst = []
         for fam in families:
-            a, b = values(same, fam, key), values(other, fam, key)
+            a, b = values(reference, fam, key), values(other, fam, key)
             if a.size < 3 or b.size < 3:
                 continue
             ci = bootstrap((a,), np.mean, n_resamples=9999, confidence_level=0.95,
                            random_state=np.random.default_rng(0)).confidence_interval
             half = 0.5 * (ci.high - ci.low)
-            worst.append((abs(b.mean() - a.mean()) / half, fam, float(b.mean() - a.mean()),
-                          float(half), int(a.size), int(b.size)))
-        ratio, fam, shift, half, na, nb = max(worst)
-        out_[key] = {"worst_family": fam, "shift": shift, "half_width_95": half,
-                     "shift_over_half_width": ratio, "n": [na, nb],
-                     "stable": bool(ratio < 1.0)}
-    return out_
+            worst.append((abs(b.mean() - a.mean()) / half, fam, float(a.mean()),
+                          float(b.mean()), float(half), int(a.size), int(b.size)))
+        if worst:
+            ratio, fam, mean_a, mean_b, half, na, nb = max(worst)
+            out[key] = {"worst_family": fam, "shift": mean_b - mean_a,
+                        "mean_reference": mean_a, "mean_other": mean_b,
+                        "half_width_95": half, "shift_over_half_width": ratio, "n": [na, nb],
+                        "stable": bool(ratio < 1.0)}
+    return out
 
 
 def main() -> None:

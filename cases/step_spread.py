@@ -30,7 +30,6 @@ sys.path.insert(0, str(ROOT / "cases"))
 
 from power_study import (  # noqa: E402
     ALIKE,
-    CANDIDATES,
     ELONGATION,
     ENERGY,
     MILDNESS,
@@ -38,6 +37,7 @@ from power_study import (  # noqa: E402
     _study_file,
     commit,
     interval,
+    mean_shifts,
     specimens,
     step_overrides,
     values,
@@ -63,31 +63,6 @@ def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
     study(path, path.parents[1], progress=True)
     return (specimens(path.parents[1], read_study(STUDY).families, seeds),
             time.perf_counter() - t0)
-
-
-def spread(default: dict, divided: dict, families) -> dict:
-    """Each measure's largest family-mean shift from ``default`` to ``divided`` over the
-    half-width of that mean's 95 % interval at the default step."""
-    from scipy.stats import bootstrap
-
-    out = {}
-    for key in ("peak_stress",) + CANDIDATES:
-        worst = []
-        for fam in families:
-            a, b = values(default, fam, key), values(divided, fam, key)
-            if a.size < 3 or b.size < 3:
-                continue
-            ci = bootstrap((a,), np.mean, n_resamples=9999, confidence_level=0.95,
-                           random_state=np.random.default_rng(0)).confidence_interval
-            half = 0.5 * (ci.high - ci.low)
-            worst.append((abs(b.mean() - a.mean()) / half, fam, float(a.mean()),
-                          float(b.mean()), float(half)))
-        if worst:
-            ratio, fam, mean_a, mean_b, half = max(worst)
-            out[key] = {"worst_family": fam, "mean_default": mean_a, "mean_divided": mean_b,
-                        "half_width_95": half, "shift_over_half_width": ratio,
-                        "stable": bool(ratio < 1.0)}
-    return out
 
 
 def differences(default: dict, divided: dict) -> list[dict]:
@@ -142,8 +117,8 @@ def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict,
              "95 % half-width (default) | shift / half-width | decided on |",
              "|---|---|---|---|---|---|---|"]
     for key, s in spread_.items():
-        lines.append(f"| {key} | {s['worst_family']} | {s['mean_default']:.4g} | "
-                     f"{s['mean_divided']:.4g} | {s['half_width_95']:.4g} | "
+        lines.append(f"| {key} | {s['worst_family']} | {s['mean_reference']:.4g} | "
+                     f"{s['mean_other']:.4g} | {s['half_width_95']:.4g} | "
                      f"{s['shift_over_half_width']:.2f} | "
                      f"{'yes' if s['stable'] else 'no: the step moves it'} |")
     lines += ["", f"| finding | measure | second vs first | default: difference (95 %) | "
@@ -182,7 +157,7 @@ def main() -> None:
         print("step_spread: interrupted; the same command resumes it", file=sys.stderr)
         sys.exit(4)
     families = read_study(STUDY).families
-    spread_ = spread(runs[1.0], runs[args.divide], families)
+    spread_ = mean_shifts(runs[1.0], runs[args.divide], families)
     rows = differences(runs[1.0], runs[args.divide])
     times = {k: specimen_time(r) for k, r in runs.items()}
     (args.out / f"step_spread_K{args.divide:g}.json").write_text(json.dumps(

@@ -45,8 +45,8 @@ def test_a_mean_moved_past_its_half_width_is_not_decided_on():
     means = {"circles": 400.0, "ellipses_2": 350.0}
     default = _runs(means, key)
     # the 95 % half-width of a mean of 10 values of sd 5 is ~3: a shift of 10 is past it
-    moved = step_spread.spread(default, _runs(means, key, shift=10.0), list(means))
-    kept = step_spread.spread(default, _runs(means, key, shift=0.5), list(means))
+    moved = step_spread.mean_shifts(default, _runs(means, key, shift=10.0), list(means))
+    kept = step_spread.mean_shifts(default, _runs(means, key, shift=0.5), list(means))
     assert moved[key]["stable"] is False and moved[key]["shift_over_half_width"] > 2
     assert kept[key]["stable"] is True and kept[key]["shift_over_half_width"] < 0.5
     assert kept["peak_stress"]["shift_over_half_width"] == 0.0      # the peaks not moved
