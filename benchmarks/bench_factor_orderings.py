@@ -1,15 +1,25 @@
 """The factorization of IMPL-EX's own matrices, by package and ordering (issue 33, item 2:
-what one factorization costs before how many are made).
+what one factorization costs before how many are made), and how much of each matrix its
+successor keeps (item 3: what a factorization kept over steps could reuse).
 
-IMPL-EX to 20 % post-peak on the speed benchmark's specimen (bench_schemes.py: the paper
-circles specimen, seed 1, frictionless platens) keeps every 25th matrix it factors and says
-how far each is from symmetric (||A - A^T||_inf / ||A||_inf: a Cholesky needs 0); then each
-factor package and ordering present factors those matrices in turn, the first one's symbolic
-factorization kept as a run keeps it, two solves each (a step's), in ``--rounds`` rounds
-(packages alternating), the median and least ms a matrix. PETSc's own count of the run's
-factorizations (symbolic and numeric) and of their flops: ``--rounds 0`` (the run alone)
-with ``PETSC_OPTIONS="-log_view :FILE"``.
+IMPL-EX to 20 % post-peak (``--stop-post-peak``) on the speed benchmark's specimen
+(bench_schemes.py: the paper circles specimen, seed 1, frictionless platens; its sides x
+``--scale``) keeps every 25th matrix it factors and says how far each is from symmetric
+(||A - A^T||_inf / ||A||_inf: a Cholesky needs 0); then each factor package and ordering
+present factors those matrices in turn, the first one's symbolic factorization kept as a run
+keeps it, two solves each (a step's), in ``--rounds`` rounds (packages alternating), the
+median and least ms a matrix. MUMPS's orderings are asked for by ICNTL(7) (its own: 7, the
+automatic choice; a build without METIS, SCOTCH or PORD falls back to another).
+
+``--changed``: the share of the unknowns whose row or column of the matrix changes from one
+factored matrix to the next (an entry by more than ``tol`` x the largest of its row, at
+tol 1e-12, 1e-3 and 0.1), before the peak and after it: the unknowns a factorization of an
+earlier matrix, or a Schur complement of an unchanged part, would have to take anew.
+
+PETSc's own count of the run's factorizations (symbolic and numeric) and of their flops:
+``--rounds 0`` (the run alone) with ``PETSC_OPTIONS="-log_view :FILE"``.
 Run: .venv/bin/python benchmarks/bench_factor_orderings.py [--rounds 5] [--every 25]
+[--scale 4 --stop-post-peak 0.9] [--changed]
 """
 
 from __future__ import annotations
@@ -25,17 +35,40 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
-from bench_schemes import run, specimen  # noqa: E402
+from bench_schemes import specimen  # noqa: E402
 
+from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex, linear  # noqa: E402
+from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
 
+# (package, ordering): PETSc's LU takes a PETSc ordering, MUMPS an ICNTL(7) value
+MUMPS_ORDERINGS = {"amd": 0, "amf": 2, "scotch": 3, "pord": 4, "metis": 5, "qamd": 6}
 CONFIGS = (("petsc", "amd"), ("petsc", "qmd"), ("petsc", "nd"), ("petsc", "rcm"),
-           ("umfpack", None), ("klu", None), ("mumps", None), ("superlu", None))
+           ("umfpack", None), ("klu", None), ("mumps", None),
+           *(("mumps", o) for o in MUMPS_ORDERINGS), ("superlu", None))
+CHANGE_TOLERANCES = (1e-12, 1e-3, 0.1)
 
 
-def matrices(every: int) -> tuple[list, dict]:
-    """Every ``every``-th matrix the run factors (copies) and the run's figures."""
-    kept, seen = [], [0]
+def changed_share(new: np.ndarray, old: np.ndarray, indptr: np.ndarray,
+                  indices: np.ndarray, tol: float) -> float:
+    """The share of unknowns whose row or column holds an entry that moved by more than
+    ``tol`` x the largest entry of its row in ``old`` (both CSR values on one pattern)."""
+    n = len(indptr) - 1
+    rows = np.repeat(np.arange(n), np.diff(indptr))
+    row_max = np.zeros(n)
+    np.maximum.at(row_max, rows, np.abs(old))
+    moved = np.abs(new - old) > tol * row_max[rows]
+    touched = np.zeros(n, dtype=bool)
+    touched[rows[moved]] = True
+    touched[indices[moved]] = True
+    return float(touched.mean())
+
+
+def matrices(every: int, scale: float, stop: float, changed: bool) -> tuple[list, dict]:
+    """Every ``every``-th matrix the run factors (copies), the run's figures and, with
+    ``changed``, each factored matrix's changed share against the one before it."""
+    kept, seen, shares, at_record = [], [0], [], []
+    last = {}
     solve = linear.LinearSolver.solve
 
     def keeping(self, b, x):
@@ -45,15 +78,42 @@ def matrices(every: int) -> tuple[list, dict]:
             seen[0] += 1
             if seen[0] % every == 0:
                 kept.append(self.A.duplicate(copy=True))
+            if changed:
+                indptr, indices, values = self.A.getValuesCSR()
+                if "values" in last:
+                    shares.append([changed_share(values, last["values"], indptr, indices, t)
+                                   for t in CHANGE_TOLERANCES])
+                last["values"] = values.copy()
         return solve(self, b, x)
 
     linear.LinearSolver.solve = keeping
     try:
-        case, lattice, base = specimen()
-        figures = run(lattice, case, replace(base, stop_post_peak=0.2), implex.Settings())
+        case, lattice, base = specimen(scale=scale)
+        problem = path_problem(case, lattice)
+        res = follow_path(problem, replace(base, stop_post_peak=stop), implex.Settings(),
+                          on_step=lambda *_: at_record.append(seen[0]))
+        problem.destroy()
     finally:
         linear.LinearSolver.solve = solve
+    force = np.array([r.force for r in res.records])
+    peak = int(np.argmax(force))
+    figures = {"steps": len(res.records), "factorizations": res.factorizations,
+               "peak_MPa": float(force[peak]) / lattice.width, "complete": res.complete,
+               # shares[k] compares matrix k + 2 with k + 1 (1-based): split at the peak
+               "shares": np.array(shares).reshape(-1, len(CHANGE_TOLERANCES)),
+               "peak_matrix": at_record[peak]}
     return kept, figures
+
+
+def print_changed(fig: dict) -> None:
+    shares, split = fig["shares"], fig["peak_matrix"] - 1
+    print("| matrices | count | " + " | ".join(
+        f"changed at {t:g}: median (90th percentile)" for t in CHANGE_TOLERANCES) + " |")
+    print("|---|---|" + "---|" * len(CHANGE_TOLERANCES))
+    for name, part in (("to the peak", shares[:split]), ("after it", shares[split:])):
+        if len(part):
+            print(f"| {name} | {len(part)} | " + " | ".join(
+                f"{np.median(c):.3f} ({np.percentile(c, 90):.3f})" for c in part.T) + " |")
 
 
 def asymmetry(A) -> float:
@@ -72,11 +132,17 @@ def one_round(mats: list, package: str, ordering: str | None) -> float:
     from petsc4py import PETSc
 
     ksp = PETSc.KSP().create()
+    prefix = f"bench_{package}_{ordering or 'own'}_"
+    ksp.setOptionsPrefix(prefix)
     ksp.setType("preonly")
     pc = ksp.getPC()
     pc.setType("lu")
     pc.setFactorSolverType(package)
-    if ordering:
+    db = PETSc.Options()
+    if ordering and package == "mumps":
+        db[prefix + "mat_mumps_icntl_7"] = MUMPS_ORDERINGS[ordering]
+        ksp.setFromOptions()
+    elif ordering:
         pc.setFactorOrdering(ordering)
     A = mats[0].duplicate(copy=True)
     ksp.setOperators(A)
@@ -89,6 +155,8 @@ def one_round(mats: list, package: str, ordering: str | None) -> float:
         ksp.solve(b, x)
         ksp.solve(b, x)
     ms = 1e3 * (time.perf_counter() - t) / (len(mats) - 1)
+    if ordering and package == "mumps":
+        db.delValue(prefix + "mat_mumps_icntl_7")
     ksp.destroy()
     A.destroy()
     return ms
@@ -98,14 +166,21 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--every", type=int, default=25)
+    ap.add_argument("--scale", type=float, default=1.0)
+    ap.add_argument("--stop-post-peak", type=float, default=0.2)
+    ap.add_argument("--changed", action="store_true")
     args = ap.parse_args()
-    mats, fig = matrices(args.every)
+    mats, fig = matrices(args.every, args.scale, args.stop_post_peak, args.changed)
     asym = np.array([asymmetry(m) for m in mats])
-    print(f"IMPL-EX to 20 % post-peak: {fig['steps']} steps, {fig['factorizations']} "
-          f"factorizations; {len(mats)} matrices kept ({mats[0].getSize()[0]} unknowns, "
+    print(f"IMPL-EX to {args.stop_post_peak:.0%} post-peak at {args.scale:g} x the sides: "
+          f"{fig['steps']} steps, {fig['factorizations']} factorizations, peak "
+          f"{fig['peak_MPa']:.3f} MPa, complete {fig['complete']}; {len(mats)} matrices kept "
+          f"({mats[0].getSize()[0]} unknowns, "
           f"{int(mats[0].getInfo()['nz_used'])} nonzeros); ||A - A^T|| / ||A||: "
           f"{int((asym < 1e-12).sum())} within 1e-12, median {np.median(asym):.3f}, "
           f"max {asym.max():.3f}")
+    if args.changed:
+        print_changed(fig)
     if args.rounds < 1:
         return
     present = {"petsc", "klu", "superlu", *linear.factor_packages()}
