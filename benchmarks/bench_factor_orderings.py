@@ -15,11 +15,14 @@ automatic choice; a build without METIS, SCOTCH or PORD falls back to another).
 factored matrix to the next (an entry by more than ``tol`` x the largest of its row, at
 tol 1e-12, 1e-3 and 0.1), before the peak and after it: the unknowns a factorization of an
 earlier matrix, or a Schur complement of an unchanged part, would have to take anew.
+``--krylov``: Krylov methods with algebraic multigrid or incomplete factorizations on four
+of the kept matrices, each solved once to a relative residual of 1e-9 (at most 500
+iterations), against a factorization's time.
 
 PETSc's own count of the run's factorizations (symbolic and numeric) and of their flops:
 ``--rounds 0`` (the run alone) with ``PETSC_OPTIONS="-log_view :FILE"``.
 Run: .venv/bin/python benchmarks/bench_factor_orderings.py [--rounds 5] [--every 25]
-[--scale 4 --stop-post-peak 0.9] [--changed]
+[--scale 4 --stop-post-peak 0.9] [--changed] [--krylov]
 """
 
 from __future__ import annotations
@@ -47,6 +50,13 @@ CONFIGS = (("petsc", "amd"), ("petsc", "qmd"), ("petsc", "nd"), ("petsc", "rcm")
            ("umfpack", None), ("klu", None), ("mumps", None),
            *(("mumps", o) for o in MUMPS_ORDERINGS), ("superlu", None))
 CHANGE_TOLERANCES = (1e-12, 1e-3, 0.1)
+# Krylov solves to a relative residual of 1e-9 (right-preconditioned: the true residual), at
+# most 500 iterations (restart 100): ``--krylov``
+KRYLOV = {"GMRES + BoomerAMG": {"pc_type": "hypre", "pc_hypre_type": "boomeramg"},
+          "GMRES + GAMG": {"pc_type": "gamg"},
+          "GMRES + ILU(0)": {"pc_type": "ilu"},
+          "GMRES + ILU(2)": {"pc_type": "ilu", "pc_factor_levels": "2"},
+          "BiCGStab + ILU(1)": {"ksp_type": "bcgs", "pc_type": "ilu", "pc_factor_levels": "1"}}
 
 
 def changed_share(new: np.ndarray, old: np.ndarray, indptr: np.ndarray,
@@ -162,6 +172,48 @@ def one_round(mats: list, package: str, ordering: str | None) -> float:
     return ms
 
 
+def krylov_solve(A, options: dict) -> tuple[float, int, bool]:
+    """One solve of A x = 1 from zero by a Krylov method with its preconditioner set up for
+    A: (ms, iterations, converged to the relative residual 1e-9)."""
+    from petsc4py import PETSc
+
+    db = PETSc.Options()
+    prefix = "bench_krylov_"
+    settings = {"ksp_type": "gmres", "ksp_rtol": "1e-9", "ksp_atol": "0",
+                "ksp_max_it": "500", "ksp_gmres_restart": "100", "ksp_pc_side": "right",
+                "ksp_norm_type": "unpreconditioned", **options}
+    for key, value in settings.items():
+        db[prefix + key] = value
+    ksp = PETSc.KSP().create()
+    ksp.setOptionsPrefix(prefix)
+    ksp.setOperators(A)
+    ksp.setFromOptions()
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.set(1.0)
+    t = time.perf_counter()
+    ksp.solve(b, x)
+    ms = 1e3 * (time.perf_counter() - t)
+    out = (ms, ksp.getIterationNumber(), ksp.getConvergedReason() > 0)
+    ksp.destroy()
+    for key in settings:
+        db.delValue(prefix + key)
+    return out
+
+
+def print_krylov(mats: list) -> None:
+    """Each Krylov method on four of the kept matrices (the first, the last and two between)."""
+    picks = sorted({0, len(mats) // 3, 2 * len(mats) // 3, len(mats) - 1})
+    print(f"Krylov solves on kept matrices {', '.join(str(k + 1) for k in picks)} of "
+          f"{len(mats)}:")
+    print("| method | ms a solve (median) | iterations (median) | converged |")
+    print("|---|---|---|---|")
+    for name, options in KRYLOV.items():
+        runs = [krylov_solve(mats[k], options) for k in picks]
+        print(f"| {name} | {np.median([r[0] for r in runs]):.1f} | "
+              f"{np.median([r[1] for r in runs]):.0f} | {sum(r[2] for r in runs)} of "
+              f"{len(runs)} |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rounds", type=int, default=5)
@@ -169,6 +221,7 @@ def main() -> None:
     ap.add_argument("--scale", type=float, default=1.0)
     ap.add_argument("--stop-post-peak", type=float, default=0.2)
     ap.add_argument("--changed", action="store_true")
+    ap.add_argument("--krylov", action="store_true")
     args = ap.parse_args()
     mats, fig = matrices(args.every, args.scale, args.stop_post_peak, args.changed)
     asym = np.array([asymmetry(m) for m in mats])
@@ -181,6 +234,8 @@ def main() -> None:
           f"max {asym.max():.3f}")
     if args.changed:
         print_changed(fig)
+    if args.krylov:
+        print_krylov(mats)
     if args.rounds < 1:
         return
     present = {"petsc", "klu", "superlu", *linear.factor_packages()}
