@@ -223,6 +223,10 @@ def main() -> None:
     ap.add_argument("--changed", action="store_true")
     ap.add_argument("--krylov", action="store_true")
     args = ap.parse_args()
+    if args.every < 1 or args.rounds < 0:
+        ap.error("--every must be >= 1 and --rounds >= 0")
+    if not (args.scale > 0 and 0 < args.stop_post_peak < 1):
+        ap.error("--scale must be > 0 and --stop-post-peak in (0, 1)")
     mats, fig = matrices(args.every, args.scale, args.stop_post_peak, args.changed)
     asym = np.array([asymmetry(m) for m in mats])
     print(f"IMPL-EX to {args.stop_post_peak:.0%} post-peak at {args.scale:g} x the sides: "

@@ -188,10 +188,16 @@ def main() -> None:
     ap.add_argument("--variants", default="6,10")
     ap.add_argument("--share", type=float, default=0.9)
     args = ap.parse_args()
+    try:
+        counts = [int(k) for k in args.variants.split(",")]
+    except ValueError:
+        counts = [0]
+    if min(counts) < 1 or not 0 < args.share <= 1:
+        ap.error("--variants must be integers >= 1 (iterations), --share in (0, 1]")
     if args.where:
         where(args.family)
     else:
-        variants([int(k) for k in args.variants.split(",")], args.share)
+        variants(counts, args.share)
 
 
 if __name__ == "__main__":
