@@ -41,6 +41,21 @@ def client(cluster):
         yield c
 
 
+def _workers_back(cluster, client, n: int, timeout_s: float = 60.0) -> None:
+    """Wait for the nannies to have restarted the workers a test's jobs killed (each nanny's
+    process alive, n workers at the scheduler): closing a cluster while a nanny is between a
+    death and the restart fails in distributed's teardown ("can only join a started
+    process"), a failure of the test's cluster, not of the engine."""
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        nannies = list(cluster.workers.values())
+        if (len(nannies) >= n and all(getattr(w, "pid", None) for w in nannies)
+                and len(client.scheduler_info()["workers"]) >= n):
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"the cluster's {n} workers were not back in {timeout_s:g} s")
+
+
 def test_a_job_whose_worker_is_killed_runs_again_on_the_cluster(client, tmp_path):
     got, retried = {}, []
     jobs = [(k, str(tmp_path / "m2") if k == 2 else None) for k in range(5)]
@@ -65,6 +80,7 @@ def test_a_job_that_kills_every_worker_is_reported_not_raised():
         got = {}
         run_jobs_dask(square_or_die, [(1, None), (2, "always"), (3, None)], c,
                       lambda j, r: got.__setitem__(j[0], r))
+        _workers_back(own, c, 2)
     assert got[1] == 1 and got[3] == 9
     assert isinstance(got[2], WorkerDied) and "allowed-failures" in str(got[2])
 
@@ -79,6 +95,7 @@ def test_a_job_beside_one_that_kills_its_worker_is_not_reported_dead():
         run_jobs_dask(square_or_die_after, [(2, "always", 0.0), (3, None, 3.0)], c,
                       lambda j, r: got.__setitem__(j[0], r),
                       on_retry=lambda j, why: retried.append((j[0], why)))
+        _workers_back(one, c, 1)
     assert got[3] == 9
     assert isinstance(got[2], WorkerDied)
     assert (3, "the scheduler gave up on it after workers it was given to died; it ran "
