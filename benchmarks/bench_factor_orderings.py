@@ -59,19 +59,24 @@ KRYLOV = {"GMRES + BoomerAMG": {"pc_type": "hypre", "pc_hypre_type": "boomeramg"
           "BiCGStab + ILU(1)": {"ksp_type": "bcgs", "pc_type": "ilu", "pc_factor_levels": "1"}}
 
 
-def changed_share(new: np.ndarray, old: np.ndarray, indptr: np.ndarray,
-                  indices: np.ndarray, tol: float) -> float:
-    """The share of unknowns whose row or column holds an entry that moved by more than
-    ``tol`` x the largest entry of its row in ``old`` (both CSR values on one pattern)."""
+def changed_shares(new: np.ndarray, old: np.ndarray, indptr: np.ndarray,
+                   indices: np.ndarray, tolerances=CHANGE_TOLERANCES) -> list[float]:
+    """At each tolerance, the share of unknowns whose row or column holds an entry that
+    moved by more than it x the largest entry of its row in ``old`` (both CSR values on one
+    pattern)."""
     n = len(indptr) - 1
     rows = np.repeat(np.arange(n), np.diff(indptr))
     row_max = np.zeros(n)
     np.maximum.at(row_max, rows, np.abs(old))
-    moved = np.abs(new - old) > tol * row_max[rows]
-    touched = np.zeros(n, dtype=bool)
-    touched[rows[moved]] = True
-    touched[indices[moved]] = True
-    return float(touched.mean())
+    change, scale = np.abs(new - old), row_max[rows]
+    shares = []
+    for tol in tolerances:
+        moved = change > tol * scale
+        touched = np.zeros(n, dtype=bool)
+        touched[rows[moved]] = True
+        touched[indices[moved]] = True
+        shares.append(float(touched.mean()))
+    return shares
 
 
 def matrices(every: int, scale: float, stop: float, changed: bool) -> tuple[list, dict]:
@@ -91,8 +96,7 @@ def matrices(every: int, scale: float, stop: float, changed: bool) -> tuple[list
             if changed:
                 indptr, indices, values = self.A.getValuesCSR()
                 if "values" in last:
-                    shares.append([changed_share(values, last["values"], indptr, indices, t)
-                                   for t in CHANGE_TOLERANCES])
+                    shares.append(changed_shares(values, last["values"], indptr, indices))
                 last["values"] = values.copy()
         return solve(self, b, x)
 
