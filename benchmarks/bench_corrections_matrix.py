@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -22,12 +21,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_schemes import specimen  # noqa: E402
+from bench_schemes import run, specimen  # noqa: E402
 
-from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
-from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
-from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
 
 VARIANTS = {"iterate3": {}, "step3": {"corrections_matrix": "step"},
             "step6": {"corrections_matrix": "step", "corrections": 6},
@@ -37,6 +33,29 @@ VARIANTS = {"iterate3": {}, "step3": {"corrections_matrix": "step"},
 FAMILIES = ("circles", "ellipses_2", "ellipses_3", "squares", "rectangles_2", "rectangles_3")
 
 
+def json_row(family: str, scale: float, variant: str, r: dict) -> dict:
+    """One run's line (``r``: bench_schemes.run's figures)."""
+    return {"family": family, "scale": scale, "variant": variant, "steps": r["steps"],
+            "matrices": r["factorizations"],
+            "per_step": round(r["factorizations"] / r["steps"], 2),
+            "wall_s": round(r["wall"], 2), "peak": round(r["peak_stress"], 3),
+            "max_out_of_balance": round(r["max_out_of_balance"], 5),
+            "energy_residual": round(r["energy_residual"], 4), "complete": r["complete"]}
+
+
+def add_to(sums: dict, variant: str, r: dict) -> None:
+    """A run's steps, matrices and wall time into its variant's sums."""
+    total = sums.setdefault(variant, {"steps": 0, "matrices": 0, "wall_s": 0.0})
+    for key, value in (("steps", r["steps"]), ("matrices", r["factorizations"]),
+                       ("wall_s", r["wall"])):
+        total[key] += value
+
+
+def print_sums(sums: dict) -> None:
+    for name, total in sums.items():
+        print(json.dumps({"variant": name, "sum": {k: round(v, 1) for k, v in total.items()}}))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("variants", nargs="?", default=",".join(VARIANTS))
@@ -44,32 +63,16 @@ def main() -> None:
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--cap", type=float, default=None, help="a run's wall-time safety stop")
     args = ap.parse_args()
-    names = args.variants.split(",")
-    sums = {name: {"steps": 0, "matrices": 0, "wall_s": 0.0} for name in names}
+    sums: dict = {}
     for family in args.families.split(","):
         case, lattice, base = specimen(family, args.scale)
         settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05,
                            max_wall_time=args.cap or float("inf"))
-        for name in names:
-            problem = path_problem(case, lattice)
-            t0 = time.perf_counter()
-            res = follow_path(problem, settings, implex.Settings(**VARIANTS[name]))
-            wall = time.perf_counter() - t0
-            problem.destroy()
-            s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.2)
-            n = len(res.records)
-            for key, value in (("steps", n), ("matrices", res.factorizations),
-                               ("wall_s", wall)):
-                sums[name][key] += value
-            print(json.dumps({"family": family, "scale": args.scale, "variant": name,
-                              "steps": n, "matrices": res.factorizations,
-                              "per_step": round(res.factorizations / n, 2),
-                              "wall_s": round(wall, 2), "peak": round(s["peak_stress"], 3),
-                              "max_out_of_balance": round(s["max_out_of_balance"], 5),
-                              "energy_residual": round(s["energy_residual"], 4),
-                              "complete": res.complete}), flush=True)
-    for name, total in sums.items():
-        print(json.dumps({"variant": name, "sum": {k: round(v, 1) for k, v in total.items()}}))
+        for name in args.variants.split(","):
+            r = run(lattice, case, settings, implex.Settings(**VARIANTS[name]))
+            add_to(sums, name, r)
+            print(json.dumps(json_row(family, args.scale, name, r)), flush=True)
+    print_sums(sums)
 
 
 if __name__ == "__main__":

@@ -27,7 +27,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
 from dataclasses import replace
 from pathlib import Path
 
@@ -38,10 +37,9 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import numpy as np  # noqa: E402
 import scipy.sparse as sp  # noqa: E402
 import scipy.sparse.linalg as spl  # noqa: E402
-from bench_corrections_matrix import FAMILIES  # noqa: E402
-from bench_schemes import specimen  # noqa: E402
+from bench_corrections_matrix import FAMILIES, add_to, json_row, print_sums  # noqa: E402
+from bench_schemes import run, specimen  # noqa: E402
 
-from ldpm_implicit.io.curves import curve_rows, curve_summary  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex, implex_law  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
@@ -111,6 +109,7 @@ def where(family: str) -> None:
     n = len(problem.system.assembler.free)
     problem.destroy()
     L = np.array(rows)
+    target = implex.Settings().target       # the corrections' aim, the scheme's default
     print(f"{family}: {len(res.records)} steps, {res.factorizations} factorizations, "
           f"{len(L)} calls of the corrections, {n} free unknowns")
     print("| out-of-balance at the start | calls | unknowns holding 50 % of r^2 (median) | "
@@ -124,7 +123,7 @@ def where(family: str) -> None:
             band = f"{lo:.1%}–{hi:.0%}" if np.isfinite(hi) else f"over {lo:.0%}"
             print(f"| {band} | {m.sum()} | {np.median(L[m, 1]):.0f} | "
                   f"{np.median(L[m, 2]):.0f} | " + " | ".join(
-                      f"{np.median(L[m, k] / L[m, 0]):.2f}, {(L[m, k] <= 0.002).mean():.0%}"
+                      f"{np.median(L[m, k] / L[m, 0]):.2f}, {(L[m, k] <= target).mean():.0%}"
                       for k in (3, 4, 5)) + " |")
 
 
@@ -155,30 +154,16 @@ def variants(names: list[int], share: float) -> None:
         for k in [0, *names]:
             counter = [0]
             implex.correct = local_first(k, share, counter) if k else DEFAULT_CORRECT
-            problem = path_problem(case, lattice)
-            t0 = time.perf_counter()
-            res = follow_path(problem, settings, implex.Settings())
-            wall = time.perf_counter() - t0
-            implex.correct = DEFAULT_CORRECT
-            problem.destroy()
-            s = curve_summary(curve_rows(res.records, lattice.height, lattice.width), 0.2)
-            n = len(res.records)
+            try:
+                r = run(lattice, case, settings, implex.Settings())
+            finally:
+                implex.correct = DEFAULT_CORRECT
             name = f"local {k}" if k else "defaults"
-            total = sums.setdefault(name, {"steps": 0, "factorizations": 0, "wall_s": 0.0})
-            for key, value in (("steps", n), ("factorizations", res.factorizations),
-                               ("wall_s", wall)):
-                total[key] += value
-            print(json.dumps({"family": family, "variant": name, "share": share, "steps": n,
-                              "factorizations": res.factorizations,
-                              "per_step": round(res.factorizations / n, 2),
-                              "local_iterations": counter[0], "wall_s": round(wall, 2),
-                              "peak": round(s["peak_stress"], 3),
-                              "max_out_of_balance": round(s["max_out_of_balance"], 5),
-                              "energy_residual": round(s["energy_residual"], 4),
-                              "reached_20": s["reached_20pct_post_peak"],
-                              "complete": res.complete}), flush=True)
-    for name, total in sums.items():
-        print(json.dumps({"variant": name, "sum": {k: round(v, 1) for k, v in total.items()}}))
+            add_to(sums, name, r)
+            print(json.dumps({**json_row(family, 1.0, name, r), "share": share,
+                              "local_iterations": counter[0],
+                              "reached_20": r["reached_20pct_post_peak"]}), flush=True)
+    print_sums(sums)
 
 
 def main() -> None:
