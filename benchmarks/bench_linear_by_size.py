@@ -13,19 +13,19 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from ldpm_implicit.config import Case  # noqa: E402
-from ldpm_implicit.geometry import generate_mesostructure  # noqa: E402
+from bench_schemes import specimen  # noqa: E402
+
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers import implex  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
 from ldpm_implicit.solvers.linear import SolverError  # noqa: E402
-from ldpm_implicit.solvers.path import PathSettings  # noqa: E402
-from ldpm_implicit.tessellation import tessellate  # noqa: E402
 
 SOLVERS = {"direct LU (default)": {},
            "kept factorization, lag 30": {"ldpm_lag_iterations": "30"},
@@ -33,7 +33,7 @@ SOLVERS = {"direct LU (default)": {},
                             "ldpm_ksp_rtol": "1e-9", "ldpm_ksp_max_it": "500"}}
 
 
-def run(case, lattice, options: dict, cap: float) -> str:
+def run(case, lattice, settings, options: dict) -> str:
     from petsc4py import PETSc
 
     db = PETSc.Options()
@@ -43,9 +43,7 @@ def run(case, lattice, options: dict, cap: float) -> str:
         problem = path_problem(case, lattice)
         solver = problem.system.solver
         t0 = time.perf_counter()
-        res = follow_path(problem, PathSettings(control="indirect", stop_post_peak=0.2,
-                                                max_steps=20000, max_lateral_strain=0.05,
-                                                max_wall_time=cap), implex.Settings())
+        res = follow_path(problem, settings, implex.Settings())
         wall = time.perf_counter() - t0
         row = (f"{problem.system.assembler.n_free} | {len(res.records)} | "
                f"{res.factorizations} | {solver.factorizations} | "
@@ -69,13 +67,12 @@ def main() -> None:
           "| wall (s) | peak (MPa) | complete |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for scale in (float(s) for s in args.scales.split(",")):
-        case = Case.load(ROOT / "cases" / "paper_circles.toml",
-                         {"loading.kind": "compression", "loading.platens": "frictionless",
-                          "specimen.width": 150.0 * scale, "specimen.height": 300.0 * scale})
-        lattice = tessellate(case, generate_mesostructure(case)[0])
+        case, lattice, base = specimen(scale=scale)
+        settings = replace(base, stop_post_peak=0.2, max_lateral_strain=0.05,
+                           max_wall_time=args.cap)
         for name, options in SOLVERS.items():
             print(f"| {scale * scale:g} x ({lattice.n_cells} cells) | {name} | "
-                  + run(case, lattice, options, args.cap), flush=True)
+                  + run(case, lattice, settings, options), flush=True)
 
 
 if __name__ == "__main__":
