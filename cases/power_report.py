@@ -9,7 +9,16 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from power_study import CANDIDATES, ENERGY, MILDNESS, ROOT, ROUNDING_SEEDS, STUDY, values
+from power_study import (
+    CANDIDATES,
+    ENERGY,
+    MILDNESS,
+    ROOT,
+    ROUNDING_SEEDS,
+    STUDY,
+    pct,
+    values,
+)
 
 from ldpm_implicit.io.curves import read_curve
 from ldpm_implicit.io.study_outputs import stiff_machine_curve
@@ -95,10 +104,6 @@ def _figures(out: Path, runs) -> list[str]:
     return [strips, means]
 
 
-def _pct(x: float) -> str:
-    return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
-
-
 def markdown(runs, rows, record, spread, head: str, divide: float = 1.0) -> str:
     """``record``: every invocation's rounds (rounds.jsonl); ``divide``: the step control's
     divisor the runs took (1: the default step)."""
@@ -159,9 +164,9 @@ def markdown(runs, rows, record, spread, head: str, divide: float = 1.0) -> str:
         stable = spread.get(r["measure"], {}).get("stable", True)
         v = r["verdict"] if stable else "not decided (rounding moves it)"
         lines.append(f"| ({r['finding']}) | {LABELS[r['measure']]} | {r['second']} vs "
-                     f"{r['first']} | {r['n'][1]}/{r['n'][0]} | {_pct(r['difference'])} | "
-                     f"{_pct(r['interval'][0])} … {_pct(r['interval'][1])} | "
-                     f"{_pct(r['interval_95'][0])} … {_pct(r['interval_95'][1])} | {v} |")
+                     f"{r['first']} | {r['n'][1]}/{r['n'][0]} | {pct(r['difference'])} | "
+                     f"{pct(r['interval'][0])} … {pct(r['interval'][1])} | "
+                     f"{pct(r['interval_95'][0])} … {pct(r['interval_95'][1])} | {v} |")
     if divide == 1:
         lines += ["", "![each family's distribution, mean and 95 % interval of the mean]"
                   "(figures/power_distributions.png)",

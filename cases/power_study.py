@@ -98,6 +98,11 @@ def specimens(out: Path, families, seeds) -> dict[str, list[dict]]:
     return runs
 
 
+def pct(x: float) -> str:
+    """A relative difference as a signed percentage ("–" where it is not finite)."""
+    return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
+
+
 def values(runs, fam: str, key: str) -> np.ndarray:
     v = np.array([r.get(key) for r in runs.get(fam, [])], dtype=float)
     return v[np.isfinite(v)]

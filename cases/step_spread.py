@@ -38,6 +38,7 @@ from power_study import (  # noqa: E402
     commit,
     interval,
     mean_shifts,
+    pct,
     specimens,
     step_overrides,
     values,
@@ -82,10 +83,6 @@ def differences(default: dict, divided: dict) -> list[dict]:
     return rows
 
 
-def _pct(x: float) -> str:
-    return "–" if not np.isfinite(x) else f"{100 * x:+.1f} %"
-
-
 def specimen_time(runs: dict) -> float:
     """The specimens' own wall times summed (s): a set's cost, however many invocations
     its study took."""
@@ -128,7 +125,7 @@ def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict,
         for name in ("default", "divided"):
             d = r[name]
             lo, hi = d["interval_95"]
-            cells.append(f"{_pct(d['difference'])} ({_pct(lo)} … {_pct(hi)})")
+            cells.append(f"{pct(d['difference'])} ({pct(lo)} … {pct(hi)})")
         lines.append(f"| ({r['finding']}) | {r['measure']} | {r['second']} vs {r['first']} | "
                      f"{cells[0]} | {cells[1]} |")
     return "\n".join(lines + [""] + means)
