@@ -28,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "cases"))
 
+from power_report import run_commits  # noqa: E402
 from power_study import (  # noqa: E402
     ALIKE,
     ELONGATION,
@@ -57,13 +58,21 @@ def step_study_file(out: Path, k: float, seeds: list[int]) -> Path:
     return _study_file(folder, step_overrides(load_toml(STUDY), k), seeds, f"K{k:g}")
 
 
-def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float]:
-    """``step_study_file``'s study: its runs (power_study.specimens) and its wall time."""
+def run_set(out: Path, k: float, seeds: list[int]) -> tuple[dict, float, list[dict]]:
+    """``step_study_file``'s study: its runs (power_study.specimens), its wall time and its
+    folder's runs.jsonl (each invocation that ran specimens: how many, on which commit)."""
     path = step_study_file(out, k, seeds)
+    folder = path.parents[1]
     t0 = time.perf_counter()
-    study(path, path.parents[1], progress=True)
-    return (specimens(path.parents[1], read_study(STUDY).families, seeds),
-            time.perf_counter() - t0)
+    res = study(path, folder, progress=True)
+    log = folder / "runs.jsonl"
+    if res.ran:
+        with log.open("a") as fh:
+            fh.write(json.dumps({"ran": res.ran, "commit": commit()}) + "\n")
+    record = ([json.loads(ln) for ln in log.read_text().splitlines() if ln]
+              if log.exists() else [])
+    return (specimens(folder, read_study(STUDY).families, seeds), time.perf_counter() - t0,
+            record)
 
 
 def differences(default: dict, divided: dict) -> list[dict]:
@@ -105,11 +114,11 @@ def family_means(default: dict, divided: dict, k: float) -> list[str]:
 
 
 def report(k: float, n: int, spread_: dict, rows: list[dict], times: dict,
-           means: list[str]) -> str:
-    """The three Markdown tables."""
+           means: list[str], commits: str) -> str:
+    """The three Markdown tables; ``commits``: the code the specimens ran on."""
     lines = [f"Seeds 1–{n} of each family at the power study's settings and with the step "
              f"control / {k:g}; the specimens' own wall times sum to {times[1]:.0f} s and "
-             f"{times[k]:.0f} s; this invocation's code {commit()}.", "",
+             f"{times[k]:.0f} s; run on {commits}.", "",
              f"| measure | worst family | its mean, default | its mean, step / {k:g} | "
              "95 % half-width (default) | shift / half-width | decided on |",
              "|---|---|---|---|---|---|---|"]
@@ -146,10 +155,11 @@ def main() -> None:
         sys.exit(f"step_spread: {err}")
     commit()
     seeds = list(range(1, args.seeds + 1))
-    runs, walls = {}, {}
+    runs, walls, record = {}, {}, []
     try:
         for k in (1.0, args.divide):
-            runs[k], walls[k] = run_set(args.out, k, seeds)
+            runs[k], walls[k], ran = run_set(args.out, k, seeds)
+            record += ran
     except KeyboardInterrupt:
         print("step_spread: interrupted; the same command resumes it", file=sys.stderr)
         sys.exit(4)
@@ -157,15 +167,17 @@ def main() -> None:
     spread_ = mean_shifts(runs[1.0], runs[args.divide], families)
     rows = differences(runs[1.0], runs[args.divide])
     times = {k: specimen_time(r) for k, r in runs.items()}
+    # the runs' code, not this invocation's: a resumed one that ran nothing adds none
+    commits = run_commits(record)
     (args.out / f"step_spread_K{args.divide:g}.json").write_text(json.dumps(
-        {"commit": commit(), "divide": args.divide, "seeds": seeds,
+        {"commit": commits, "report_commit": commit(), "divide": args.divide, "seeds": seeds,
          "study_wall_s": {f"K{k:g}": w for k, w in walls.items()},
          "specimen_time_s": {f"K{k:g}": t for k, t in times.items()},
          "spread": spread_, "comparisons": rows,
          "specimens": {f"K{k:g}": {f: len(v) for f, v in r.items()} for k, r in runs.items()}},
         indent=1) + "\n")
     means = family_means(runs[1.0], runs[args.divide], args.divide)
-    print(report(args.divide, args.seeds, spread_, rows, times, means))
+    print(report(args.divide, args.seeds, spread_, rows, times, means, commits))
 
 
 if __name__ == "__main__":

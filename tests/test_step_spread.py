@@ -72,3 +72,26 @@ def test_the_comparisons_are_the_family_means():
     # the families absent from the runs give no number, not an error
     assert all(not np.isfinite(r["default"]["difference"]) for r in rows
                if "squares" in (r["first"], r["second"]))
+
+
+def test_a_set_names_the_commits_its_specimens_ran_on(tmp_path, monkeypatch):
+    # a resumed invocation that runs nothing adds no commit: the report names the runs' code
+    ran = iter([2, 0, 1])
+    shas = iter(["aaa1111", "bbb2222", "ccc3333"])
+    sha = ["?"]
+
+    def fake_study(path, out, progress=False):
+        return type("R", (), {"ran": next(ran)})()
+
+    def fake_commit():
+        return sha[0]
+
+    monkeypatch.setattr(step_spread, "study", fake_study)
+    monkeypatch.setattr(step_spread, "specimens", lambda *a: {})
+    monkeypatch.setattr(step_spread, "commit", fake_commit)
+    records = []
+    for _ in range(3):
+        sha[0] = next(shas)
+        records = step_spread.run_set(tmp_path, 4.0, [1, 2, 3])[2]
+    assert [(r["ran"], r["commit"]) for r in records] == [(2, "aaa1111"), (1, "ccc3333")]
+    assert step_spread.run_commits(records) == "aaa1111, ccc3333"
