@@ -32,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 import numpy as np  # noqa: E402
+from bench_scaling import band_masks  # noqa: E402
 from bench_schemes import specimen  # noqa: E402
 
 import ldpm_implicit.solvers.implex as implex  # noqa: E402
@@ -89,19 +90,6 @@ def factorizations(sequence: str) -> int:
     return sum(1 if s == "L" else int(s[1:-1]) for s in sequence.split())
 
 
-def bands(records, steps: list[dict]) -> list[tuple[str, np.ndarray]]:
-    """The steps' masks: before the peak, then by the lowest load since it (x the peak)."""
-    force = np.array([r.force for r in records])
-    k = int(np.argmax(force))
-    lowest = np.minimum.accumulate(np.where(np.arange(len(force)) > k, force, np.inf))
-    ratio = lowest / force[k]
-    post = np.isfinite(ratio)
-    out = [("before the peak", ~post)]
-    for hi, lo in ((1.0, 0.9), (0.9, 0.5), (0.5, 0.4), (0.4, 0.0)):
-        out.append((f"{hi:.1f}-{lo:.1f}", post & (ratio >= lo) & ((ratio < hi) | (hi == 1.0))))
-    return out
-
-
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scale", type=float, default=1.0,
@@ -129,7 +117,7 @@ def main(argv: list[str] | None = None) -> None:
           "(90th pct) | openings a step: mean (steps with any) | commonest sequences "
           "(share of the band's factorizations) |")
     print("|---|---|---|---|---|---|")
-    for name, m in bands(res.records, steps):
+    for name, m in band_masks(res.records, (1.0, 0.9, 0.5, 0.4, 0.0), "before the peak"):
         idx = np.flatnonzero(m)
         if not len(idx):
             continue

@@ -50,6 +50,22 @@ def _summed_over_ranks(value: float) -> float:
     return float(total)
 
 
+def band_masks(records, edges, before: str = "pre-peak") -> list[tuple]:
+    """The records' bands, as (name, mask): before the peak (named ``before``), then by the
+    lowest load reached since it, x the peak, between the descending ``edges`` (1.0 first:
+    that band takes the peak's own load too)."""
+    import numpy as np
+
+    force = np.array([r.force for r in records])
+    k = int(np.argmax(force))
+    lowest = np.minimum.accumulate(np.where(np.arange(len(force)) > k, force, np.inf))
+    ratio = lowest / force[k]                  # (inf before the peak)
+    post = np.isfinite(ratio)
+    return [(before, ~post)] + [
+        (f"{hi:.1f}-{lo:.1f}", post & (ratio >= lo) & ((ratio < hi) | (hi == 1.0)))
+        for hi, lo in zip(edges[:-1], edges[1:])]
+
+
 def load_bands(records, times, facts, tolerance: float = 0.01) -> list[dict]:
     """Where a run's time went: before the peak, then by the lowest load reached since it
     (x the peak: 1-0.9, 0.9-0.8, ...), each band's steps, wall time, factorizations, marked
@@ -58,19 +74,11 @@ def load_bands(records, times, facts, tolerance: float = 0.01) -> list[dict]:
     and the solver's factorizations at each record."""
     import numpy as np
 
-    force = np.array([r.force for r in records])
-    k = int(np.argmax(force))
-    lowest = np.minimum.accumulate(np.where(np.arange(len(force)) > k, force, np.inf))
     dt = np.diff(np.r_[0.0, times])
     df = np.diff(np.r_[0, facts])
     jump = np.array([r.jump for r in records])
     balanced = jump & (np.array([r.out_of_balance for r in records]) <= tolerance)
-    ratio = lowest / force[k]                  # (inf before the peak)
-    post = np.isfinite(ratio)
-    edges = np.round(np.arange(1.0, 0.0, -0.1), 1)
-    masks = [("pre-peak", ~post)]
-    masks += [(f"{hi:.1f}-{lo:.1f}", post & (ratio >= lo) & ((ratio < hi) | (hi == 1.0)))
-              for hi, lo in zip(edges[:-1], edges[1:])]
+    masks = band_masks(records, np.round(np.arange(1.0, 0.0, -0.1), 1))
     out = []
     for name, m in masks:
         if m.any():
