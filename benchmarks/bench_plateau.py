@@ -108,8 +108,11 @@ def main(argv: list[str] | None = None) -> None:
     wall = time.perf_counter() - t0
     problem.destroy()
     steps = trace.steps
-    assert len(steps) == len(res.records), "one traced commit a record"
     facts = np.array([factorizations(s["sequence"]) for s in steps])
+    if len(steps) != len(res.records) or facts.sum() != res.factorizations:
+        sys.exit(f"bench_plateau: the trace saw {len(steps)} steps and {facts.sum()} "
+                 f"factorizations, the run made {len(res.records)} and {res.factorizations}: "
+                 "implex's calls changed, and the trace no longer follows them")
     print(f"{lattice.n_cells} cells x{args.scale:g}: {len(steps)} steps, "
           f"{res.factorizations} factorizations ({facts.sum()} traced), {wall:.1f} s, "
           f"stop: {res.stop_reason}")
