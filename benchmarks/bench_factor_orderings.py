@@ -22,7 +22,8 @@ iterations), against a factorization's time.
 PETSc's own count of the run's factorizations (symbolic and numeric) and of their flops:
 ``--rounds 0`` (the run alone) with ``PETSC_OPTIONS="-log_view :FILE"``.
 Run: .venv/bin/python benchmarks/bench_factor_orderings.py [--rounds 5] [--every 25]
-[--scale 4 --stop-post-peak 0.9] [--changed] [--krylov]
+[--scale 4 --stop-post-peak 0.9] [--changed] [--krylov] [--only mumps]
+[--mumps icntl_8=0 cntl_1=0 ...]   (each --mumps item: one more MUMPS row with those controls)
 """
 
 from __future__ import annotations
@@ -141,39 +142,62 @@ def asymmetry(A) -> float:
     return float(out)
 
 
-def one_round(mats: list, package: str, ordering: str | None) -> float:
-    """ms a matrix: its numeric factorization and two solves, after the first's set-up."""
+def mumps_variant(text: str) -> dict:
+    """``icntl_8=0,cntl_1=0``: MUMPS's controls as PETSc options (mat_mumps_icntl_8 0, ...)."""
+    out = {}
+    for item in text.split(","):
+        key, sep, value = item.partition("=")
+        if not sep or not key.startswith(("icntl_", "cntl_")) or not value:
+            raise ValueError(f"--mumps {text!r}: each item icntl_N=V or cntl_N=V")
+        out["mat_mumps_" + key] = value
+    return out
+
+
+def one_round(mats: list, package: str, ordering: str | None,
+              extra: dict | None = None) -> tuple[float, float]:
+    """ms a matrix: its numeric factorization and two solves, after the first's set-up; and
+    the largest relative residual ||A x - b|| / ||b|| of the solves (``extra``: more
+    options of the package, e.g. MUMPS's controls, that may cost accuracy)."""
     from petsc4py import PETSc
 
     ksp = PETSc.KSP().create()
-    prefix = f"bench_{package}_{ordering or 'own'}_"
+    tag = "".join(ch if ch.isalnum() else "_" for ch in str(sorted((extra or {}).items())))
+    prefix = f"bench_{package}_{ordering or 'own'}_{tag}_"
     ksp.setOptionsPrefix(prefix)
     ksp.setType("preonly")
     pc = ksp.getPC()
     pc.setType("lu")
     pc.setFactorSolverType(package)
     db = PETSc.Options()
+    options = dict(extra or {})
     if ordering and package == "mumps":
-        db[prefix + "mat_mumps_icntl_7"] = MUMPS_ORDERINGS[ordering]
-        ksp.setFromOptions()
+        options["mat_mumps_icntl_7"] = MUMPS_ORDERINGS[ordering]
     elif ordering:
         pc.setFactorOrdering(ordering)
+    for key, value in options.items():
+        db[prefix + key] = value
+    if options:
+        ksp.setFromOptions()
     A = mats[0].duplicate(copy=True)
     ksp.setOperators(A)
-    b, x = A.createVecLeft(), A.createVecRight()
+    b, x, r = A.createVecLeft(), A.createVecRight(), A.createVecLeft()
     b.set(1.0)
     ksp.solve(b, x)                    # the symbolic factorization, once
-    t = time.perf_counter()
+    worst, spent = 0.0, 0.0
     for m in mats[1:]:
+        t = time.perf_counter()
         m.copy(A, structure=PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
         ksp.solve(b, x)
         ksp.solve(b, x)
-    ms = 1e3 * (time.perf_counter() - t) / (len(mats) - 1)
-    if ordering and package == "mumps":
-        db.delValue(prefix + "mat_mumps_icntl_7")
+        spent += time.perf_counter() - t
+        A.mult(x, r)                   # (untimed) the solve's residual
+        r.axpy(-1.0, b)
+        worst = max(worst, r.norm() / b.norm())
+    for key in options:
+        db.delValue(prefix + key)
     ksp.destroy()
     A.destroy()
-    return ms
+    return 1e3 * spent / (len(mats) - 1), worst
 
 
 def krylov_solve(A, options: dict) -> tuple[float, int, bool]:
@@ -226,7 +250,16 @@ def main() -> None:
     ap.add_argument("--stop-post-peak", type=float, default=0.2)
     ap.add_argument("--changed", action="store_true")
     ap.add_argument("--krylov", action="store_true")
+    ap.add_argument("--mumps", nargs="*", default=[], metavar="ICNTL_N=V,...",
+                    help="more MUMPS rows, each with these controls (e.g. icntl_8=0 for no "
+                         "scaling, cntl_1=0 for no threshold pivoting)")
+    ap.add_argument("--only", choices=("mumps",),
+                    help="only MUMPS in its own ordering, and the --mumps rows")
     args = ap.parse_args()
+    try:
+        variants = [(text, mumps_variant(text)) for text in args.mumps]
+    except ValueError as err:
+        ap.error(str(err))
     if args.every < 1 or args.rounds < 0:
         ap.error("--every must be >= 1 and --rounds >= 0")
     if not (args.scale > 0 and 0 < args.stop_post_peak < 1):
@@ -249,20 +282,29 @@ def main() -> None:
     present = {"petsc", "klu", "superlu", *linear.factor_packages()}
     from petsc4py import PETSc
 
-    configs = [c for c in CONFIGS if c[0] in present
-               and (c[0] != "klu" or PETSc.Sys.hasExternalPackage("suitesparse"))]
+    configs = [(*c, "") for c in CONFIGS if c[0] in present
+               and (c[0] != "klu" or PETSc.Sys.hasExternalPackage("suitesparse"))
+               and (args.only is None or (c[0] == args.only and c[1] is None))]
+    if "mumps" in present:
+        configs += [("mumps", None, text) for text, _ in variants]
+    extras = dict(variants)
     times: dict = {c: [] for c in configs}
+    worst: dict = {c: 0.0 for c in configs}
     for _ in range(args.rounds):
         for c in configs:
             try:
-                times[c].append(one_round(mats, *c))
+                ms, res = one_round(mats, c[0], c[1], extras.get(c[2]))
+                times[c].append(ms)
+                worst[c] = max(worst[c], res)
             except PETSc.Error as exc:
                 times[c].append(float("nan"))
                 print(f"{c}: PETSc error {exc.ierr}")
-    print("| package | ordering | ms a matrix: factor + 2 solves (median) | least |")
-    print("|---|---|---|---|")
-    for (package, ordering), t in times.items():
-        print(f"| {package} | {ordering or 'its own'} | {np.median(t):.2f} | {min(t):.2f} |")
+    print("| package | ordering | controls | ms a matrix: factor + 2 solves (median) | least "
+          "| largest relative residual |")
+    print("|---|---|---|---|---|---|")
+    for (package, ordering, text), t in times.items():
+        print(f"| {package} | {ordering or 'its own'} | {text or '-'} | {np.median(t):.2f} | "
+              f"{min(t):.2f} | {worst[(package, ordering, text)]:.1e} |")
 
 
 if __name__ == "__main__":
