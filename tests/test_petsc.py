@@ -167,3 +167,71 @@ def test_the_default_factor_package_follows_the_blas(monkeypatch):
         assert linear.default_factor_package(False, small) == "petsc"
         assert linear.default_factor_package(False, small + 1) == linear.pivoting_package(False)
         assert linear.default_factor_package(True, 100) == linear.pivoting_package(True)
+
+
+def _mumps_by_default(monkeypatch):
+    """The serial default made MUMPS at any size (its threshold lowered), or skip."""
+    import pytest
+
+    from ldpm_implicit.solvers import linear
+
+    if "mumps" not in linear.factor_packages():
+        pytest.skip("no MUMPS in this PETSc")
+    monkeypatch.setattr(linear, "small_system", lambda: 10)
+    return linear
+
+
+def test_mumps_as_the_default_runs_without_its_scaling_unless_the_user_says(monkeypatch):
+    """ICNTL(8) = 0 where MUMPS is the default (docs/benchmarks.md: 9-18 % off a
+    factorization); the user's ICNTL(8), or MUMPS chosen by name, keeps MUMPS's own 77."""
+    from petsc4py import PETSc
+
+    linear = _mumps_by_default(monkeypatch)
+    A = _laplacian(50)
+    x_exact = np.linspace(1.0, 2.0, 50)
+    b, x = A.createVecLeft(), A.createVecRight()
+    for options, icntl_8 in ((None, 0), ({"mat_mumps_icntl_8": "77"}, 77),
+                             ({"pc_factor_mat_solver_type": "mumps"}, 77)):
+        solver = linear.LinearSolver(A, options, prefix="mumps_scaling_test_")
+        A.mult(PETSc.Vec().createWithArray(x_exact), b)
+        solver.solve(b, x)
+        assert solver.description == "lu/mumps"
+        assert solver.ksp.getPC().getFactorMatrix().getMumpsIcntl(8) == icntl_8, options
+        assert np.allclose(x.getArray(), x_exact, rtol=1e-12)
+        assert solver.fallback_note is None
+        solver.destroy()
+
+
+def test_an_unscaled_mumps_solve_that_fails_its_check_is_factored_again_scaled(monkeypatch):
+    """A failed solve (here made to fail once, as the backward-error check fails) is solved
+    again on a factorization with MUMPS's automatic scaling, kept for the run, and said."""
+    from petsc4py import PETSc
+
+    linear = _mumps_by_default(monkeypatch)
+    A = _laplacian(50, shift=0.5)
+    solver = linear.LinearSolver(A, prefix="mumps_rescale_test_")
+    real, calls = solver._solve, []
+
+    def failing_once(b, x):
+        calls.append(solver.ksp.getPC().getFactorSolverType())
+        if len(calls) == 1:
+            real(b, x)
+            solver._reset()
+            raise linear.SolverError("linear solve inaccurate (lu/mumps): backward error "
+                                     "1.0e-03 > 1e-06")
+        return real(b, x)
+
+    solver._solve = failing_once
+    b, x = A.createVecLeft(), A.createVecRight()
+    b.set(1.0)
+    solver.solve(b, x)
+    assert len(calls) == 2
+    assert solver.ksp.getPC().getFactorMatrix().getMumpsIcntl(8) == 77
+    assert solver.fallback_note and "automatic scaling" in solver.fallback_note
+    r = b.duplicate()
+    A.mult(x, r)
+    r.axpy(-1.0, b)
+    assert r.norm() <= 1e-12 * b.norm()
+    # the option it set for that factorization is gone from the database again
+    assert not PETSc.Options().hasName("mumps_rescale_test_mat_mumps_icntl_8")
+    solver.destroy()

@@ -9,9 +9,11 @@ OpenBLAS an IMPL-EX run at 26 364 DOFs took 0.71 x the time with MUMPS, level at
 slower at 6612; with the reference BLAS 1.3 x at 26 364 and level at 105 687:
 docs/benchmarks.md, "The factor package by size"), else the first factor package present of
 mumps |
-umfpack (serial) | superlu_dist (parallel) | petsc. PETSc's LU does not pivot: where it fails
-(a zero pivot, an inaccurate answer), the solver switches to the pivoting package for good
-and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
+umfpack (serial) | superlu_dist (parallel) | petsc; MUMPS as the default without its scaling
+(``-ldpm_mat_mumps_icntl_8 0``: faster, as accurate on these matrices), which a solve that
+fails the check turns back on for good, saying so once. PETSc's LU does not pivot: where it
+fails (a zero pivot, an inaccurate answer), the solver switches to the pivoting package for
+good and says so once (``fallback_note``). Anything in PETSC_OPTIONS, on ``--petsc-options`` or in
 the case file's ``[solver] petsc_options`` wins, e.g. ``-ldpm_ksp_type cg -ldpm_pc_type gamg``
 (the rigid-body near null space is attached for GAMG). PETSc reuses the factorization while
 the matrix is unchanged. A solve that does not converge raises SolverError with PETSc's
@@ -38,6 +40,13 @@ RESIDUAL_TOLERANCE = 1e-6    # backward error a solve must reach (iterative: 10 
 SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial default on
                              # the reference BLAS (faster at 26 364, level at 105 687) ...
 SMALL_SYSTEM_FAST_BLAS = 10000   # ... and on an optimised one (MUMPS level at 14 874)
+# MUMPS's scaling (ICNTL(8); its default 77 recomputes an automatic one at every numeric
+# factorization) off where MUMPS is the default: 9-18 % off a factorization with its two
+# solves on IMPL-EX's own matrices at 6612 and 26 364 unknowns, their residuals no larger
+# (docs/benchmarks.md, "IMPL-EX's own matrices by package and ordering"); a solve that fails
+# the backward-error check is factored again with MUMPS's automatic scaling
+MUMPS_UNSCALED = {"mat_mumps_icntl_8": "0"}
+MUMPS_SCALED = {"mat_mumps_icntl_8": "77"}
 OPTIMISED_BLAS = ("openblas", "blis", "mkl", "atlas")
 BLAS_NAMES = ("libblas", "libopenblas", "libblis", "libmkl_rt")   # as mapped into a process
 # A factorization kept over many matrices (GMRES preconditioned by the LU of an earlier
@@ -164,6 +173,12 @@ class LinearSolver:
                              "ksp_pc_side": "right", "ksp_norm_type": "unpreconditioned"})
         if package == "petsc" and not chosen:
             defaults["pc_factor_mat_ordering_type"] = "amd"
+        # (the user's own -ldpm_mat_mumps_icntl_8 wins, as any option does)
+        self._unscaled = (package == "mumps" and not chosen
+                          and not any(db.hasName(prefix + k) or k in (options or {})
+                                      for k in MUMPS_UNSCALED))
+        if self._unscaled:
+            defaults.update(MUMPS_UNSCALED)
         # priority: the user's database (command line, PETSC_OPTIONS) > case file > defaults
         pushed = []
         for key, value in {**defaults, **(options or {})}.items():
@@ -240,6 +255,8 @@ class LinearSolver:
         except OptionsError:
             raise
         except SolverError as exc:
+            if self._unscaled:
+                return self._solve_scaled(b, x, exc)
             if self._fallback is None:
                 raise
             package, self._fallback = self._fallback, None
@@ -247,6 +264,24 @@ class LinearSolver:
             self.fallback_note = (f"PETSc's LU (no pivoting) failed ({exc}); {package} for "
                                   "the rest of the run")
             return self._solve(b, x)
+
+    def _solve_scaled(self, b, x, exc: SolverError) -> int:
+        """The failed solve again, and every later one, on a factorization with MUMPS's
+        automatic scaling (the failure reset the KSP: the next set-up reads the option)."""
+        from petsc4py import PETSc
+
+        self._unscaled = False
+        db = PETSc.Options()
+        keys = [self.ksp.getOptionsPrefix() + k for k in MUMPS_SCALED]
+        for key, value in zip(keys, MUMPS_SCALED.values()):
+            db[key] = value
+        try:
+            its = self._solve(b, x)
+        finally:
+            self._forget(keys)
+        self.fallback_note = (f"MUMPS without scaling failed ({exc}); its automatic scaling "
+                              "for the rest of the run")
+        return its
 
     def _solve_kept(self, b, x) -> int:
         """GMRES on A with the factorization of P (an earlier A); where it fails or takes
