@@ -42,7 +42,7 @@ SMALL_SYSTEM = 50000         # unknowns up to which PETSc's own LU is the serial
 SMALL_SYSTEM_FAST_BLAS = 10000   # ... and on an optimised one (MUMPS level at 14 874)
 # MUMPS's scaling (ICNTL(8); its default 77 recomputes an automatic one at every numeric
 # factorization) off where MUMPS is the default: 9-18 % off a factorization with its two
-# solves on IMPL-EX's own matrices at 6612 and 26 364 unknowns, their residuals no larger
+# solves on IMPL-EX's own matrices at 6612 to 105 687 unknowns, their residuals no larger
 # (docs/benchmarks.md, "MUMPS's controls"); a solve that fails the backward-error check is
 # factored again with MUMPS's automatic scaling
 MUMPS_UNSCALED = {"mat_mumps_icntl_8": "0"}
