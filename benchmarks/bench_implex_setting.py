@@ -31,9 +31,10 @@ DEFAULT_VALUES = {"stuck_steps": ["0", "2", "3", "5", "10"]}
 
 def parse(argv: list[str] | None = None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    numeric = sorted(f.name for f in fields(implex.Settings)
-                     if isinstance(getattr(implex.Settings(), f.name), (int, float))
-                     and not isinstance(getattr(implex.Settings(), f.name), bool))
+    defaults = implex.Settings()
+    numeric = sorted(f.name for f in fields(defaults)
+                     if isinstance(getattr(defaults, f.name), (int, float))
+                     and not isinstance(getattr(defaults, f.name), bool))
     ap.add_argument("--setting", default="stuck_steps", choices=numeric,
                     help="the [solver.implex] setting swept (a number)")
     ap.add_argument("--scale", type=float, default=1.0,
@@ -41,9 +42,8 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("values", nargs="*", help="its values (default for stuck_steps: "
                                               "0 2 3 5 10; else its default alone)")
     args = ap.parse_args(argv)
-    kind = type(getattr(implex.Settings(), args.setting))
-    raw = args.values or DEFAULT_VALUES.get(args.setting,
-                                            [str(getattr(implex.Settings(), args.setting))])
+    kind = type(getattr(defaults, args.setting))
+    raw = args.values or DEFAULT_VALUES.get(args.setting, [str(getattr(defaults, args.setting))])
     try:
         args.values = [kind(v) for v in raw]     # an int setting takes whole numbers
         for v in args.values:

@@ -10,7 +10,7 @@ implex.correct, and ImplexScheme.commit for the facets that opened):
   step within the tolerance;
 
 and each committed step counts its points that opened from compression losing their shear
-(implex_law.opened_losing_shear's test, counted: the law's jump that marks a step). Prints,
+(implex_law.openings_losing_shear, counted: the law's jump that marks a step). Prints,
 by band (before the peak, then by the lowest load since it, x the peak): steps,
 factorizations a step, the step length over the control's first (median, 90th percentile),
 openings a step, and the three commonest sequences with their share of the band's
@@ -38,14 +38,7 @@ from bench_schemes import specimen  # noqa: E402
 import ldpm_implicit.solvers.implex as implex  # noqa: E402
 from ldpm_implicit.pipeline import path_problem  # noqa: E402
 from ldpm_implicit.solvers.driver import follow_path  # noqa: E402
-
-
-def openings(old, new, shear: float) -> int:
-    """How many points opened from compression losing their shear between two facet states
-    (the test of implex_law.opened_losing_shear, counted)."""
-    return int(np.count_nonzero((old.eps_N <= 0) & (new.eps_N > 0)
-                                & (np.abs(old.sigma_T) > shear)
-                                & (np.abs(new.sigma_T) < 0.2 * np.abs(old.sigma_T))))
+from ldpm_implicit.solvers.implex_law import openings_losing_shear  # noqa: E402
 
 
 class Trace:
@@ -57,7 +50,6 @@ class Trace:
         self.steps: list[dict] = []
         self._saved = (implex.linear_step, implex.correct, implex.ImplexScheme.commit)
         linear_step, correct, commit = self._saved
-        tolerance = implex.Settings().tolerance
 
         def traced_linear(*a, **k):
             self.current.append("L")
@@ -66,15 +58,15 @@ class Trace:
         def traced_correct(system, trial, c, ix, *a, **k):
             out = correct(system, trial, c, ix, *a, **k)
             self.current.append(f"C{out.factorizations}"
-                                + ("+" if out.err <= tolerance else "-"))
+                                + ("+" if out.err <= ix.tolerance else "-"))
             return out
 
         def traced_commit(scheme, accepted):
-            n = openings(scheme.system.state, accepted.trial.res.state, scheme.ix.opening_shear)
+            n = int(np.count_nonzero(openings_losing_shear(
+                scheme.system.state, accepted.trial.res.state, scheme.ix.opening_shear)))
             rec = commit(scheme, accepted)
             self.steps.append({"sequence": " ".join(self.current), "openings": n,
-                               "length": scheme.tau / scheme.first if scheme.first else 0.0,
-                               "time": time.perf_counter()})
+                               "length": scheme.tau / scheme.first if scheme.first else 0.0})
             self.current = []
             return rec
 

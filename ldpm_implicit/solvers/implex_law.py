@@ -314,9 +314,14 @@ def own_error(system: System, q, lam, zero, r_n, f_new, lam_new, scale, floor,
                           weight)
 
 
+def openings_losing_shear(old, new, shear: float) -> np.ndarray:
+    """The points that went from compression to tension between the facet states ``old`` and
+    ``new`` with a shear over ``shear`` (MPa) before and under 0.2 x it after: cracked facets
+    that leave friction's cohesion for their damaged tensile boundary (docs/theory.md)."""
+    return ((old.eps_N <= 0) & (new.eps_N > 0) & (np.abs(old.sigma_T) > shear)
+            & (np.abs(new.sigma_T) < 0.2 * np.abs(old.sigma_T)))
+
+
 def opened_losing_shear(old, new, shear: float) -> bool:
-    """Whether a point went from compression to tension between the facet states ``old`` and
-    ``new`` with a shear over ``shear`` (MPa) before and under 0.2 x it after: a cracked facet
-    that leaves friction's cohesion for its damaged tensile boundary (docs/theory.md)."""
-    return bool(np.any((old.eps_N <= 0) & (new.eps_N > 0) & (np.abs(old.sigma_T) > shear)
-                       & (np.abs(new.sigma_T) < 0.2 * np.abs(old.sigma_T))))
+    """Whether any point did (``openings_losing_shear``)."""
+    return bool(np.any(openings_losing_shear(old, new, shear)))
